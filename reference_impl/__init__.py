@@ -1,0 +1,25 @@
+"""Reference implementation of the elliptical-capsule self-collision method (Dube & Tapson).
+
+Exact signed distance between the body model's primitives (sphere, circular capsule, ellipsoid,
+elliptical capsule), the paper-faithful variant (:mod:`reference_impl.paper`), and the paper's
+avoidance law and joining function (:mod:`reference_impl.avoidance`).
+"""
+
+from .result import DistanceResult
+from .shapes import PAIR_KINDS, Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
+from .tolerance import tol
+from .distance import signed_distance
+from . import paper
+
+__all__ = [
+    "Sphere",
+    "Capsule",
+    "Ellipsoid",
+    "EllipticalCapsule",
+    "Shape",
+    "DistanceResult",
+    "signed_distance",
+    "paper",
+    "tol",
+    "PAIR_KINDS",
+]
