@@ -1,0 +1,491 @@
+"""Exact signed distance of convex pairs through the support-function identity.
+
+For convex A and B, ``sd(A, B) = -min_{|u| = 1} H(u)`` with ``H = h_A(u) + h_B(-u)``, the support
+function of the Minkowski difference ``M = A (+) (-B)``. Every pair in the body model makes ``M`` a
+sum of one point, one ball, up to two ellipsoids and up to two segments:
+
+    H(u) = c.u + r + sum_i |L_i^T u| + sum_j |s_j . u|,     L_i = R_i diag(semi_axes_i).
+
+``H`` is smooth except on the great circles ``s_j . u = 0`` (where a segment's support switches
+ends), and the minimiser very often lies exactly on such a circle (an arm beside the torso). The
+sphere of directions is therefore split into strata, and every critical point of ``H`` in each
+stratum is enumerated:
+
+* open regions (fixed signs of ``s_j . u``): ``H`` is the support function of the single body
+  ``c_sigma + E (+) ...``; with one ellipsoid its critical directions are the normals at the feet of
+  every normal from the origin to the translated ellipsoid, all found by :mod:`normal_feet`;
+* kink circles ``s_j . u = 0``: ``H`` restricted to the circle is the support function of the
+  projection onto the plane perpendicular to ``s_j``, a 2-D ellipse per sign of the other segment,
+  whose critical directions are the feet of normals to that ellipse;
+* intersections of two kink circles: the two directions ``+-(s_1 x s_2)/|s_1 x s_2|``.
+
+Each candidate is a unit direction at which the *true* ``H`` is evaluated, so a candidate from a
+stratum it does not belong to can only be larger than the minimum; the minimum over all candidates
+is the global minimum because the global minimiser is a critical point of its own stratum.
+This makes the one-ellipsoid pairs (ellipsoid or elliptical capsule against sphere or capsule)
+exact without any starting guess.
+
+With two ellipsoids (ellipsoid-ellipsoid, ellipsoid-elliptical capsule, elliptical capsule pairs)
+the regions' functions are support functions of a sum of two ellipsoids, which has no secular
+equation; their critical points are found by a safeguarded Riemannian Newton iteration on the
+sphere started from every critical direction of the two one-ellipsoid problems in which one
+ellipsoid is replaced by a ball of its mean radius (plus the ellipsoids' axes), and the kink circles
+are searched by dense sampling refined by bracketed Newton steps. Separated bodies make the problem
+geodesically convex on ``{H < 0}``, so the unique minimum is reached from any start there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .normal_feet import MAX_FEET, normal_feet
+from .vec import cross3, dot3, norm3
+
+#: Samples per kink circle for the two-ellipsoid search.
+CIRCLE_SAMPLES = 48
+
+
+@njit(cache=True)
+def support_value(u, c, r, L, ne, S, k):
+    """``H(u)`` for a unit direction ``u``.
+
+    Parameters
+    ----------
+    u : array, shape (3,)
+    c : array, shape (3,)
+    r : float
+    L : array, shape (2, 3, 3)
+        ``L[i] = R_i diag(semi_axes_i)``; the first ``ne`` are used.
+    ne : int
+    S : array, shape (2, 3)
+        Segment half-vectors; the first ``k`` are used.
+    k : int
+    """
+    h = dot3(c, u) + r
+    for i in range(ne):
+        y0 = L[i, 0, 0] * u[0] + L[i, 1, 0] * u[1] + L[i, 2, 0] * u[2]
+        y1 = L[i, 0, 1] * u[0] + L[i, 1, 1] * u[1] + L[i, 2, 1] * u[2]
+        y2 = L[i, 0, 2] * u[0] + L[i, 1, 2] * u[1] + L[i, 2, 2] * u[2]
+        h += np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    for j in range(k):
+        h += abs(S[j, 0] * u[0] + S[j, 1] * u[1] + S[j, 2] * u[2])
+    return h
+
+
+@njit(cache=True)
+def _plane_basis(s, first, e1, e2):
+    """Orthonormal e1, e2 spanning the plane perpendicular to ``s``; e1 along ``first`` if usable."""
+    sn = norm3(s)
+    sh = s / sn
+    f = first - dot3(first, sh) * sh
+    fn = norm3(f)
+    if fn > 1e-8 * max(norm3(first), 1e-300):
+        for i in range(3):
+            e1[i] = f[i] / fn
+    else:
+        # any perpendicular
+        if abs(sh[0]) <= abs(sh[1]) and abs(sh[0]) <= abs(sh[2]):
+            t = np.array([1.0, 0.0, 0.0])
+        elif abs(sh[1]) <= abs(sh[2]):
+            t = np.array([0.0, 1.0, 0.0])
+        else:
+            t = np.array([0.0, 0.0, 1.0])
+        f = t - dot3(t, sh) * sh
+        fn = norm3(f)
+        for i in range(3):
+            e1[i] = f[i] / fn
+    cross3(sh, e1, e2)
+
+
+@njit(cache=True)
+def _consider(u, c, r, L, ne, S, k, best, ubest):
+    n = norm3(u)
+    if not (n > 0.0) or not np.isfinite(n):
+        return best
+    v = u / n
+    h = support_value(v, c, r, L, ne, S, k)
+    if h < best:
+        for i in range(3):
+            ubest[i] = v[i]
+        return h
+    return best
+
+
+@njit(cache=True)
+def _sym2_eig(a, b, d, V, lam):
+    """Eigen-decomposition of [[a, b], [b, d]]: columns of V, eigenvalues lam."""
+    tr = 0.5 * (a + d)
+    diff = 0.5 * (a - d)
+    rad = np.sqrt(diff * diff + b * b)
+    lam[0] = tr + rad
+    lam[1] = tr - rad
+    if rad == 0.0:
+        V[0, 0], V[1, 0], V[0, 1], V[1, 1] = 1.0, 0.0, 0.0, 1.0
+        return
+    # eigenvector for lam[0]
+    if diff >= 0.0:
+        x, y = diff + rad, b
+    else:
+        x, y = b, rad - diff
+    nrm = np.sqrt(x * x + y * y)
+    V[0, 0], V[1, 0] = x / nrm, y / nrm
+    V[0, 1], V[1, 1] = -V[1, 0], V[0, 0]
+
+
+@njit(cache=True)
+def _region_feet_one(c, r, L, R, D, S, k, sigma_mask, best, ubest, feet):
+    """Critical directions of the region with signs ``sigma_mask`` (one ellipsoid)."""
+    cs = c.copy()
+    for j in range(k):
+        sg = 1.0 if (sigma_mask >> j) & 1 == 0 else -1.0
+        for i in range(3):
+            cs[i] += sg * S[j, i]
+    y = np.empty(3)
+    for a in range(3):
+        y[a] = -(R[0, a] * cs[0] + R[1, a] * cs[1] + R[2, a] * cs[2])
+    m = normal_feet(D, y, feet)
+    u = np.empty(3)
+    Lb = np.empty((2, 3, 3))
+    Lb[0] = L
+    for q in range(m):
+        for i in range(3):
+            u[i] = R[i, 0] * feet[q, 0] + R[i, 1] * feet[q, 1] + R[i, 2] * feet[q, 2]
+        best = _consider(u, c, r, Lb, 1, S, k, best, ubest)
+    return best
+
+
+@njit(cache=True)
+def _circle_feet_one(c, r, L, S, k, j, best, ubest, feet2):
+    """Critical directions on the kink circle of segment ``j`` (one ellipsoid)."""
+    e1 = np.empty(3)
+    e2 = np.empty(3)
+    other = 1 - j
+    if k == 2:
+        w = np.empty(3)
+        cross3(S[0], S[1], w)
+        _plane_basis(S[j], w, e1, e2)
+    else:
+        _plane_basis(S[j], c, e1, e2)
+    # B = [e1 e2]^T L  (2 x 3); projected ellipse shape B B^T
+    B = np.empty((2, 3))
+    for col in range(3):
+        B[0, col] = e1[0] * L[0, col] + e1[1] * L[1, col] + e1[2] * L[2, col]
+        B[1, col] = e2[0] * L[0, col] + e2[1] * L[1, col] + e2[2] * L[2, col]
+    a = dot3(B[0], B[0])
+    b = dot3(B[0], B[1])
+    d = dot3(B[1], B[1])
+    V = np.empty((2, 2))
+    lam = np.empty(2)
+    _sym2_eig(a, b, d, V, lam)
+    e = np.empty(2)
+    e[0] = np.sqrt(max(lam[0], 1e-300))
+    e[1] = np.sqrt(max(lam[1], 1e-300))
+    Lb = np.empty((2, 3, 3))
+    Lb[0] = L
+    nsig = 2 if k == 2 else 1
+    y2 = np.empty(2)
+    u = np.empty(3)
+    for sg_i in range(nsig):
+        cs = c.copy()
+        if k == 2:
+            sg = 1.0 if sg_i == 0 else -1.0
+            for i in range(3):
+                cs[i] += sg * S[other, i]
+        p0 = -dot3(e1, cs)
+        p1 = -dot3(e2, cs)
+        y2[0] = V[0, 0] * p0 + V[1, 0] * p1
+        y2[1] = V[0, 1] * p0 + V[1, 1] * p1
+        m = normal_feet(e, y2, feet2)
+        for q in range(m):
+            v0 = V[0, 0] * feet2[q, 0] + V[0, 1] * feet2[q, 1]
+            v1 = V[1, 0] * feet2[q, 0] + V[1, 1] * feet2[q, 1]
+            for i in range(3):
+                u[i] = v0 * e1[i] + v1 * e2[i]
+            best = _consider(u, c, r, Lb, 1, S, k, best, ubest)
+    return best
+
+
+@njit(cache=True)
+def minimize_one_ellipsoid(c, r, R, D, S, k, ubest):
+    """Global minimum of ``H`` over unit directions for ``ne = 1``.
+
+    Parameters
+    ----------
+    c : array, shape (3,)
+    r : float
+    R : array, shape (3, 3)
+    D : array, shape (3,)
+        The ellipsoid's rotation and semi-axes.
+    S : array, shape (2, 3)
+    k : int
+    ubest : array, shape (3,)
+        Written with the minimising direction.
+
+    Returns
+    -------
+    hmin : float
+    """
+    L = np.empty((3, 3))
+    for i in range(3):
+        for a in range(3):
+            L[i, a] = R[i, a] * D[a]
+    best = np.inf
+    feet = np.empty((MAX_FEET, 3))
+    for mask in range(1 << k):
+        best = _region_feet_one(c, r, L, R, D, S, k, mask, best, ubest, feet)
+    feet2 = np.empty((MAX_FEET, 2))
+    for j in range(k):
+        best = _circle_feet_one(c, r, L, S, k, j, best, ubest, feet2)
+    if k == 2:
+        best = _kink_points(c, r, L.reshape((1, 3, 3)), 1, S, best, ubest)
+    return best
+
+
+@njit(cache=True)
+def _kink_points(c, r, L, ne, S, best, ubest):
+    w = np.empty(3)
+    cross3(S[0], S[1], w)
+    if norm3(w) > 1e-12 * norm3(S[0]) * norm3(S[1]):
+        Lb = np.empty((2, 3, 3))
+        for i in range(ne):
+            Lb[i] = L[i]
+        best = _consider(w, c, r, Lb, ne, S, 2, best, ubest)
+        best = _consider(-w, c, r, Lb, ne, S, 2, best, ubest)
+    return best
+
+
+# --------------------------------------------------------------------------------------------
+# Two ellipsoids: Riemannian Newton in the regions, sampled + refined search on kink circles.
+# --------------------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _region_grad_hess(u, w, L, ne, g, H):
+    """Euclidean gradient and Hessian of ``w.u + sum |L_i^T u|`` at ``u``; returns the value."""
+    val = dot3(w, u)
+    for i in range(3):
+        g[i] = w[i]
+        for j in range(3):
+            H[i, j] = 0.0
+    for e in range(ne):
+        y = np.empty(3)
+        for a in range(3):
+            y[a] = L[e, 0, a] * u[0] + L[e, 1, a] * u[1] + L[e, 2, a] * u[2]
+        ny = norm3(y)
+        val += ny
+        Ly = np.empty(3)
+        for i in range(3):
+            Ly[i] = L[e, i, 0] * y[0] + L[e, i, 1] * y[1] + L[e, i, 2] * y[2]
+            g[i] += Ly[i] / ny
+        for i in range(3):
+            for j in range(3):
+                LLt = L[e, i, 0] * L[e, j, 0] + L[e, i, 1] * L[e, j, 1] + L[e, i, 2] * L[e, j, 2]
+                H[i, j] += LLt / ny - Ly[i] * Ly[j] / (ny * ny * ny)
+    return val
+
+
+@njit(cache=True)
+def _region_value(u, w, L, ne):
+    val = dot3(w, u)
+    for e in range(ne):
+        y0 = L[e, 0, 0] * u[0] + L[e, 1, 0] * u[1] + L[e, 2, 0] * u[2]
+        y1 = L[e, 0, 1] * u[0] + L[e, 1, 1] * u[1] + L[e, 2, 1] * u[2]
+        y2 = L[e, 0, 2] * u[0] + L[e, 1, 2] * u[1] + L[e, 2, 2] * u[2]
+        val += np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    return val
+
+
+@njit(cache=True)
+def riemannian_newton(u0, w, L, ne, u_out):
+    """Local minimum of the smooth ``w.u + sum |L_i^T u|`` on the unit sphere from ``u0``.
+
+    Newton steps in the tangent plane with the Riemannian Hessian ``P H P - (u.g) P``; when that
+    is not positive definite the step falls back to steepest descent; every step is safeguarded
+    by backtracking so the value never increases.
+    """
+    u = u0 / norm3(u0)
+    g = np.empty(3)
+    H = np.empty((3, 3))
+    e1 = np.empty(3)
+    e2 = np.empty(3)
+    scale = norm3(w)
+    for e in range(ne):
+        scale += np.sqrt(L[e, 0, 0] ** 2 + L[e, 1, 1] ** 2 + L[e, 2, 2] ** 2 + L[e, 0, 1] ** 2
+                         + L[e, 1, 0] ** 2 + L[e, 0, 2] ** 2 + L[e, 2, 0] ** 2 + L[e, 1, 2] ** 2
+                         + L[e, 2, 1] ** 2)
+    val = _region_value(u, w, L, ne)
+    for _ in range(60):
+        val = _region_grad_hess(u, w, L, ne, g, H)
+        _plane_basis(u, g, e1, e2)
+        g1 = dot3(e1, g)
+        g2 = dot3(e2, g)
+        if abs(g1) + abs(g2) <= 1e-15 * scale:
+            break
+        ug = dot3(u, g)
+        He1 = H @ e1
+        He2 = H @ e2
+        h11 = dot3(e1, He1) - ug
+        h12 = dot3(e1, He2)
+        h22 = dot3(e2, He2) - ug
+        det = h11 * h22 - h12 * h12
+        if h11 > 0.0 and det > 1e-14 * (h11 * h11 + h22 * h22):
+            x1 = -(h22 * g1 - h12 * g2) / det
+            x2 = -(-h12 * g1 + h11 * g2) / det
+        else:
+            x1 = -g1 / scale
+            x2 = -g2 / scale
+        step = 1.0
+        improved = False
+        for _ls in range(40):
+            cand = u + step * (x1 * e1 + x2 * e2)
+            cand /= norm3(cand)
+            cv = _region_value(cand, w, L, ne)
+            if cv <= val:
+                u = cand
+                improved = cv < val
+                val = cv
+                break
+            step *= 0.5
+        if not improved and step < 1e-12:
+            break
+        if abs(step * x1) + abs(step * x2) < 1e-16:
+            break
+    for i in range(3):
+        u_out[i] = u[i]
+    return val
+
+
+@njit(cache=True)
+def _circle_value(theta, e1, e2, c, r, L, ne, S, k):
+    u = np.cos(theta) * e1 + np.sin(theta) * e2
+    return support_value(u, c, r, L, ne, S, k)
+
+
+@njit(cache=True)
+def _golden_refine(lo, hi, e1, e2, c, r, L, ne, S, k):
+    """Minimum of ``H`` along the circle arc [lo, hi] (golden section, then parabolic polish)."""
+    gr = 0.6180339887498949
+    a, b = lo, hi
+    x1 = b - gr * (b - a)
+    x2 = a + gr * (b - a)
+    f1 = _circle_value(x1, e1, e2, c, r, L, ne, S, k)
+    f2 = _circle_value(x2, e1, e2, c, r, L, ne, S, k)
+    for _ in range(120):
+        if b - a < 1e-15:
+            break
+        if f1 <= f2:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - gr * (b - a)
+            f1 = _circle_value(x1, e1, e2, c, r, L, ne, S, k)
+        else:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + gr * (b - a)
+            f2 = _circle_value(x2, e1, e2, c, r, L, ne, S, k)
+    return 0.5 * (a + b)
+
+
+@njit(cache=True)
+def _circle_search(c, r, L, ne, S, k, j, best, ubest):
+    e1 = np.empty(3)
+    e2 = np.empty(3)
+    if k == 2:
+        w = np.empty(3)
+        cross3(S[0], S[1], w)
+        _plane_basis(S[j], w, e1, e2)
+    else:
+        _plane_basis(S[j], c, e1, e2)
+    n = CIRCLE_SAMPLES
+    vals = np.empty(n)
+    step = 2.0 * np.pi / n
+    for i in range(n):
+        vals[i] = _circle_value(i * step, e1, e2, c, r, L, ne, S, k)
+    for i in range(n):
+        fl = vals[(i - 1) % n]
+        fr = vals[(i + 1) % n]
+        if vals[i] <= fl and vals[i] <= fr:
+            # Kinks sit at samples (theta = 0 and pi when k == 2): refine each side separately.
+            for lo, hi in (((i - 1) * step, i * step), (i * step, (i + 1) * step)):
+                th = _golden_refine(lo, hi, e1, e2, c, r, L, ne, S, k)
+                u = np.cos(th) * e1 + np.sin(th) * e2
+                best = _consider(u, c, r, L, ne, S, k, best, ubest)
+    return best
+
+
+@njit(cache=True)
+def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
+    """Minimum of ``H`` over unit directions for ``ne = 2`` (see the module docstring).
+
+    Parameters
+    ----------
+    c : array, shape (3,)
+    r : float
+    R : array, shape (2, 3, 3)
+    D : array, shape (2, 3)
+    S : array, shape (2, 3)
+    k : int
+    ubest : array, shape (3,)
+
+    Returns
+    -------
+    hmin : float
+    """
+    L = np.empty((2, 3, 3))
+    for e in range(2):
+        for i in range(3):
+            for a in range(3):
+                L[e, i, a] = R[e, i, a] * D[e, a]
+    best = np.inf
+    # Starts: critical directions of the problems with one ellipsoid replaced by a ball.
+    starts = np.empty((4 * (MAX_FEET * 4 + 8) + 16, 3))
+    nst = 0
+    feet = np.empty((MAX_FEET, 3))
+    for e in range(2):
+        other = 1 - e
+        rho = (D[other, 0] + D[other, 1] + D[other, 2]) / 3.0
+        for mask in range(1 << k):
+            cs = c.copy()
+            for j in range(k):
+                sg = 1.0 if (mask >> j) & 1 == 0 else -1.0
+                cs += sg * S[j]
+            y = np.empty(3)
+            for a in range(3):
+                y[a] = -(R[e, 0, a] * cs[0] + R[e, 1, a] * cs[1] + R[e, 2, a] * cs[2])
+            # Inflate the ellipsoid by rho (approximately) so the feet sit near the true ones.
+            Dinf = D[e] + rho
+            m = normal_feet(Dinf, y, feet)
+            for q in range(m):
+                for i in range(3):
+                    starts[nst, i] = R[e, i, 0] * feet[q, 0] + R[e, i, 1] * feet[q, 1] + R[e, i, 2] * feet[q, 2]
+                nst += 1
+    cn = norm3(c)
+    if cn > 0.0:
+        starts[nst] = -c / cn
+        nst += 1
+    u = np.empty(3)
+    w = np.empty(3)
+    for q in range(nst):
+        u0 = starts[q] / norm3(starts[q])
+        # Region of the start fixes the signs of the segment terms.
+        for i in range(3):
+            w[i] = c[i]
+        for j in range(k):
+            sg = 1.0 if dot3(S[j], u0) >= 0.0 else -1.0
+            w += sg * S[j]
+        riemannian_newton(u0, w, L, 2, u)
+        best = _consider(u, c, r, L, 2, S, k, best, ubest)
+        best = _consider(u0, c, r, L, 2, S, k, best, ubest)
+    # Also polish the best direction in every region: a start may have converged across a kink.
+    for mask in range(1 << k):
+        for i in range(3):
+            w[i] = c[i]
+        for j in range(k):
+            sg = 1.0 if (mask >> j) & 1 == 0 else -1.0
+            w += sg * S[j]
+        riemannian_newton(ubest.copy(), w, L, 2, u)
+        best = _consider(u, c, r, L, 2, S, k, best, ubest)
+    for j in range(k):
+        best = _circle_search(c, r, L, 2, S, k, j, best, ubest)
+    if k == 2:
+        best = _kink_points(c, r, L, 2, S, best, ubest)
+    return best
