@@ -202,3 +202,82 @@ def normal_feet(e, y, out):
             out[count, first] = sgn * np.sqrt(rad) * e[first] / e2[first]
             count += 1
     return count
+
+
+@njit(cache=True)
+def closest_point(e, y, x_out):
+    """Closest surface point of an axis-aligned ellipse/ellipsoid and the signed distance to it.
+
+    Uses the largest root of the secular equation (right of the last pole), with the weightless
+    pole of a point on the smallest axis' plane handled as in Eberly's algorithm.
+
+    Parameters
+    ----------
+    e : array, shape (n,)
+        Semi-axes.
+    y : array, shape (n,)
+        Query point, local frame.
+    x_out : array, shape (n,)
+        Written with the closest surface point.
+
+    Returns
+    -------
+    signed_distance : float
+        Negative inside.
+    """
+    n = e.shape[0]
+    e2 = e * e
+    w = np.empty(n)
+    emin2 = np.inf
+    level = 0.0
+    for i in range(n):
+        w[i] = e2[i] * y[i] * y[i]
+        emin2 = min(emin2, e2[i])
+        level += y[i] * y[i] / e2[i]
+    inside = level < 1.0
+    lo = -emin2
+    wlast = 0.0
+    for i in range(n):
+        if e2[i] == emin2:
+            wlast += w[i]
+    best = np.inf
+    ynorm = 0.0
+    emax = 0.0
+    for i in range(n):
+        ynorm += y[i] * y[i]
+        emax = max(emax, e[i])
+    reach = emax * np.sqrt(ynorm)
+    if wlast > 0.0 or _f(lo, e2, w, n) > 0.0:
+        t = _bisect_f(lo, max(reach, lo + reach), e2, w, n, True) if reach > 0.0 else 0.0
+        dist2 = 0.0
+        for i in range(n):
+            xi = e2[i] * y[i] / (t + e2[i])
+            x_out[i] = xi
+            dist2 += (y[i] - xi) ** 2
+        best = dist2
+    if wlast == 0.0:
+        # x_i free on the smallest axes: t = -emin^2.
+        rad = 1.0
+        first = -1
+        xs = np.empty(n)
+        for j in range(n):
+            if e2[j] == emin2:
+                xs[j] = 0.0
+                if first < 0:
+                    first = j
+            else:
+                xs[j] = e2[j] * y[j] / (e2[j] - emin2)
+                rad -= xs[j] * xs[j] / e2[j]
+        if rad >= 0.0:
+            xs[first] = e[first] * np.sqrt(rad)
+            if y[first] < 0.0:
+                xs[first] = -xs[first]
+            dist2 = 0.0
+            for i in range(n):
+                dist2 += (y[i] - xs[i]) ** 2
+            if dist2 < best:
+                best = dist2
+                for i in range(n):
+                    x_out[i] = xs[i]
+    d = np.sqrt(best)
+    return -d if inside else d
