@@ -1,0 +1,48 @@
+"""Benchmark fixtures: seeded batches per pair type (built once per session)."""
+
+import numpy as np
+import pytest
+
+import reference_impl as ri
+
+
+def random_rotations(rng, n):
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        1,
+    )
+
+
+def body_sized_batch(kind, n, rng):
+    """N shapes of 1-50 cm placed within ~30 cm of the origin (a mix of gaps and penetrations)."""
+    c = rng.normal(size=(n, 3)) * 0.3
+    if kind == "sphere":
+        return ri.Sphere(c, rng.uniform(0.01, 0.2, n))
+    if kind == "capsule":
+        d = rng.normal(size=(n, 3)) * 0.1
+        return ri.Capsule(c - d, c + d, rng.uniform(0.01, 0.1, n))
+    if kind == "ellipsoid":
+        return ri.Ellipsoid(c, random_rotations(rng, n), rng.uniform(0.02, 0.2, (n, 3)))
+    return ri.EllipticalCapsule(c, random_rotations(rng, n), rng.uniform(0.02, 0.2, (n, 3)), rng.uniform(0, 0.2, n))
+
+
+@pytest.fixture(scope="session")
+def pair_batches():
+    """Seeded batches per pair type; 100 000 pairs, fewer for the slow two-ellipsoid pairs."""
+    cache = {}
+
+    def get(kind_a, kind_b, n):
+        key = (kind_a, kind_b, n)
+        if key not in cache:
+            rng = np.random.default_rng(abs(hash(key)) % 2**32)
+            cache[key] = (body_sized_batch(kind_a, n, rng), body_sized_batch(kind_b, n, rng))
+        return cache[key]
+
+    return get
