@@ -79,6 +79,34 @@ class Shape:
 
     __hash__ = None
 
+    def transformed(self, rotation=None, translation=None) -> "Shape":
+        """The shape moved rigidly: ``x -> rotation @ x + translation``.
+
+        Parameters
+        ----------
+        rotation : array-like, shape (3, 3), optional
+            Orthonormal, det +1 (identity if omitted).
+        translation : array-like, shape (3,), optional
+            (zero if omitted).
+        """
+        R = np.eye(3) if rotation is None else check_rotations("rotation", rotation)[0][0]
+        t = np.zeros(3) if translation is None else check_vectors("translation", translation)[0][0]
+        arrays = {}
+        for name in self._fields:
+            value = getattr(self, "_" + name)
+            if name in ("center", "a", "b"):
+                value = value @ R.T + t
+            elif name == "rotation":
+                value = np.einsum("ij,njk->nik", R, value)
+            arrays[name] = value.copy()
+        new = object.__new__(type(self))
+        Shape.__init__(new, arrays, self.batched)
+        return new
+
+    def translated(self, offset) -> "Shape":
+        """The shape moved by ``offset`` (shape (3,))."""
+        return self.transformed(translation=offset)
+
 
 class Sphere(Shape):
     """A ball.
