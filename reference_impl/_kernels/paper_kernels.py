@@ -119,10 +119,10 @@ def _surface_candidate(ql, D, h, k_local, n_local):
     """Signed distance from a local point to the elliptical capsule by the paper's endpoint rules.
 
     Within the cylinder's z-range: point-ellipse distance in the cross-section (eqs 9-12 for a point).
-    Beyond it: point-ellipsoid distance to the cap ellipsoid at z = +-h.
+    Beyond it: point-ellipsoid distance to the cap ellipsoid at z = +-h (for h = 0, the ellipsoid).
     Writes the surface point and its outward normal (local frame).
     """
-    if abs(ql[2]) <= h:
+    if h > 0.0 and abs(ql[2]) <= h:
         e2 = D[:2].copy()
         y2 = ql[:2].copy()
         x2 = np.empty(2)

@@ -1,0 +1,166 @@
+"""Accuracy runner: every backend against the exact reference, per case, with sign and timing.
+
+One unit per (family, backend). A unit regenerates its family's seeded cases, evaluates the exact
+reference and the backend on each, and returns one tidy row per case:
+
+``case_id, family, pair, category, backend, version, status, reason, distance, reference_distance,
+error, abs_error, sign_agrees, witness_error, tessellation, hausdorff_a, hausdorff_b, time_s``
+
+``status`` is ``ok``, ``unsupported`` or ``no_signed_distance`` (never a silent number); ``error`` is
+``distance - reference_distance``; ``sign_agrees`` compares signs where the reference is at least
+1e-9 m from zero (touching cases carry no sign); ``time_s`` is the median of repeated per-call
+timings of that query (the harness overhead is the same for every backend).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import reference_impl as ri
+
+from .backends import get_backend
+from .backends.base import NoSignedDistance, Unsupported
+from .cases import CaseFamily, load_family
+
+__all__ = ["accuracy_unit", "accuracy_units", "summarize", "SIGN_TOLERANCE", "TIMING_COLUMNS"]
+
+#: The sign of a reference distance within this of zero is not judged.
+SIGN_TOLERANCE = 1e-9
+#: Columns that change between runs of the same inputs.
+TIMING_COLUMNS = ("time_s",)
+_REPEATS = 3
+
+
+def _time_call(func, *args, repeats=_REPEATS):
+    times = []
+    out = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = func(*args)
+        times.append(time.perf_counter() - t0)
+    return out, float(np.median(times))
+
+
+def accuracy_unit(family_path: str, backend: str, per_category: int, seed: int | None = None,
+                  case_hash: str | None = None) -> pd.DataFrame:
+    """Rows of one (family, backend) unit; see the module docstring for the columns.
+
+    ``case_hash`` (the family's content hash when the unit was planned) makes the unit's
+    fingerprint follow the file's content; a file edited since then is an error.
+    """
+    family = load_family(family_path)
+    if case_hash is not None and family.content_hash != case_hash:
+        raise ValueError(f"{family_path}: changed while the run was in progress (content hash differs)")
+    cases = family.cases(per_category=per_category, seed=seed)
+    impl = get_backend(backend)
+    rows = []
+    if cases:  # warm-up: JIT compilation and library initialisation stay out of the timings
+        impl.distance(cases[0].a, cases[0].b)
+    for case in cases:
+        ref = ri.signed_distance(case.a, case.b)
+        outcome, elapsed = _time_call(impl.distance, case.a, case.b)
+        info = impl.pair_info(case.a, case.b) if hasattr(impl, "pair_info") else None
+        info = info or {}
+        row = {
+            "case_id": case.case_id,
+            "family": family.name,
+            "pair": f"{case.pair[0]}-{case.pair[1]}",
+            "category": case.category,
+            "reference_category": _category(ref.distance),
+            "backend": impl.name,
+            "version": impl.version,
+            "reference_distance": ref.distance,
+            "tessellation": info.get("tessellation", ""),
+            "hausdorff_a": info.get("hausdorff_a", np.nan),
+            "hausdorff_b": info.get("hausdorff_b", np.nan),
+            "time_s": elapsed,
+        }
+        if isinstance(outcome, (Unsupported, NoSignedDistance)):
+            row.update(status="unsupported" if isinstance(outcome, Unsupported) else "no_signed_distance",
+                       reason=outcome.reason, distance=np.nan, error=np.nan, abs_error=np.nan,
+                       sign_agrees=np.nan, witness_error=np.nan)
+        else:
+            d = float(outcome.distance)
+            judged = abs(ref.distance) >= SIGN_TOLERANCE
+            row.update(
+                status="ok",
+                reason="",
+                distance=d,
+                error=d - ref.distance,
+                abs_error=abs(d - ref.distance),
+                sign_agrees=(np.sign(d) == np.sign(ref.distance)) if judged else np.nan,
+                witness_error=float(max(np.linalg.norm(np.asarray(outcome.point_a) - ref.point_a),
+                                        np.linalg.norm(np.asarray(outcome.point_b) - ref.point_b))),
+            )
+        rows.append(row)
+    return pd.DataFrame(rows, columns=_COLUMNS)
+
+
+_COLUMNS = [
+    "case_id", "family", "pair", "category", "reference_category", "backend", "version", "status", "reason",
+    "distance", "reference_distance", "error", "abs_error", "sign_agrees", "witness_error", "tessellation",
+    "hausdorff_a", "hausdorff_b", "time_s",
+]
+
+
+def _category(distance: float) -> str:
+    from .cases import categorize
+
+    return categorize(distance)
+
+
+def accuracy_units(families: list[CaseFamily], backends: list[str], per_category: int, seed: int | None):
+    """The units of an accuracy run, one per (family, backend)."""
+    from .units import Unit
+
+    units = []
+    for fam in families:
+        for name in backends:
+            units.append(Unit("accuracy", f"{fam.name}__{name}", accuracy_unit,
+                              {"family_path": str(Path(fam.path)), "backend": name, "per_category": per_category,
+                               "seed": seed, "case_hash": fam.content_hash}))
+    return units
+
+
+def summarize(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per pair x backend x category: max / p99 / median |error|, sign disagreements, time.
+
+    Parameters
+    ----------
+    rows : DataFrame
+        Output of :func:`accuracy_unit` (concatenated).
+
+    Returns
+    -------
+    DataFrame
+        One row per (pair, backend, category) with ``n``, ``n_ok``, ``status`` counts,
+        ``max_abs_error``, ``p99_abs_error``, ``median_abs_error``, ``sign_disagreements``,
+        ``sign_disagreement_rate``, ``median_time_s``, ``iqr_time_s``.
+    """
+    out = []
+    for (pair, backend, category), g in rows.groupby(["pair", "backend", "reference_category"], sort=True):
+        ok = g[g.status == "ok"]
+        judged = ok["sign_agrees"].dropna().astype(bool)
+        errors = ok["abs_error"].to_numpy(float)
+        times = g["time_s"].to_numpy(float)
+        out.append({
+            "pair": pair,
+            "backend": backend,
+            "category": category,
+            "n": len(g),
+            "n_ok": len(ok),
+            "n_unsupported": int((g.status == "unsupported").sum()),
+            "n_no_signed_distance": int((g.status == "no_signed_distance").sum()),
+            "max_abs_error": float(errors.max()) if len(errors) else np.nan,
+            "p99_abs_error": float(np.percentile(errors, 99)) if len(errors) else np.nan,
+            "median_abs_error": float(np.median(errors)) if len(errors) else np.nan,
+            "sign_disagreements": int((~judged).sum()),
+            "sign_disagreement_rate": float((~judged).mean()) if len(judged) else np.nan,
+            "median_time_s": float(np.median(times)) if len(times) else np.nan,
+            "iqr_time_s": float(np.subtract(*np.percentile(times, [75, 25]))) if len(times) else np.nan,
+        })
+    return pd.DataFrame(out)

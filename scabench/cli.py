@@ -1,0 +1,155 @@
+"""The ``scabench`` command line.
+
+Subcommands: ``accuracy`` (backends vs the exact reference), ``hunt`` (search for the worst
+disagreement), ``properties`` (property conformance of a backend), ``dance`` (the case study),
+``run`` (the whole default suite and its report) and ``backends`` (what is installed).
+Bad input ends with a one-line message naming the file and field, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["main", "build_parser"]
+
+DEFAULT_ACCURACY_BACKENDS = (
+    "paper",
+    "fcl",
+    "fcl-unsigned",
+    "coal",
+    "fcl-mesh@coarse",
+    "fcl-mesh@medium",
+    "fcl-mesh@fine",
+    "fcl-hull@coarse",
+    "fcl-hull@medium",
+    "fcl-hull@fine",
+    "coal-mesh@coarse",
+    "coal-mesh@medium",
+    "coal-mesh@fine",
+    "coal-hull@coarse",
+    "coal-hull@medium",
+    "coal-hull@fine",
+    "mujoco",
+)
+
+
+def _add_accuracy(sub):
+    p = sub.add_parser(
+        "accuracy",
+        help="compare backends with the exact reference on the case families",
+        description="Evaluate every backend on every case of the chosen families and write a tidy table "
+        "(accuracy.csv: one row per case x backend) and a summary per pair type x backend x distance "
+        "category (accuracy_summary.csv / .json).",
+    )
+    p.add_argument("--cases", nargs="+", metavar="TOML", help="case family files (default: cases/families and cases/found)")
+    p.add_argument("--backends", nargs="+", metavar="NAME",
+                   help="backend names, e.g. coal fcl-hull@fine package.module:factory (default: all built-in peers)")
+    p.add_argument("--out", default="reports/accuracy", help="output folder (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=None, help="override the families' generator seeds")
+    p.add_argument("--per-category", type=int, default=None, help="generated pairs per distance category")
+    p.add_argument("--quick", action="store_true", help="3 pairs per category and the medium tessellation only (< 1 min)")
+    _add_execution(p)
+    p.set_defaults(func=_cmd_accuracy)
+
+
+def _add_execution(p):
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run the work units on a Dask distributed scheduler")
+    p.add_argument("--no-resume", action="store_true", help="recompute units already finished in --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _cmd_accuracy(args) -> int:
+    import pandas as pd
+
+    from .accuracy import accuracy_units, summarize
+    from .atomic import atomic_write_csv, atomic_write_json
+    from .cases import load_families
+    from .units import run_units
+
+    families = load_families([Path(p) for p in args.cases] if args.cases else None)
+    backends = list(args.backends or DEFAULT_ACCURACY_BACKENDS)
+    if args.quick:
+        backends = [b for b in backends if "@" not in b or b.endswith("@medium")]
+    per_category = args.per_category if args.per_category is not None else (3 if args.quick else None)
+    backends = ["reference"] + [b for b in backends if b != "reference"]
+    _check_backends(backends)
+    units = []
+    for fam in families:
+        units += accuracy_units([fam], backends, fam.per_category if per_category is None else per_category, args.seed)
+    out = Path(args.out)
+    frames = run_units(units, out, resume=not args.no_resume, workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.no_progress, description="accuracy")
+    rows = pd.concat(frames.values(), ignore_index=True)
+    summary = summarize(rows)
+    atomic_write_csv(out / "accuracy.csv", rows)
+    atomic_write_csv(out / "accuracy_summary.csv", summary)
+    atomic_write_json(out / "accuracy_summary.json", {
+        "case_sets": {f.name: {"path": str(f.path), "content_hash": f.content_hash} for f in families},
+        "summary": summary.to_dict(orient="records"),
+    })
+    print(_format_summary(summary))
+    print(f"\nwrote {out / 'accuracy.csv'} ({len(rows)} rows) and {out / 'accuracy_summary.csv'}")
+    return 0
+
+
+def _format_summary(summary) -> str:
+    table = summary.groupby(["pair", "backend"]).agg(
+        n=("n", "sum"), n_ok=("n_ok", "sum"), max_abs_error=("max_abs_error", "max"),
+        sign_disagreements=("sign_disagreements", "sum"), median_time_us=("median_time_s", "median"))
+    table["median_time_us"] *= 1e6
+    return table.to_string(float_format=lambda v: f"{v:.3g}")
+
+
+def _check_backends(names) -> None:
+    from .backends import BackendUnavailable, get_backend
+
+    for name in names:
+        try:
+            get_backend(name)
+        except BackendUnavailable as exc:
+            raise SystemExit(f"scabench: {exc}") from None
+        except ValueError as exc:
+            raise SystemExit(f"scabench: --backends {name}: {exc}") from None
+
+
+def _cmd_backends(args) -> int:
+    from .backends import available_backends
+
+    for name, status in available_backends().items():
+        state = status.version if status.available else f"unavailable: {status.reason}"
+        print(f"{name:22s} {state}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="scabench",
+        description="Benchmark and verification suite for humanoid self-collision models "
+        "(circular and elliptical capsules, Dube & Tapson).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    _add_accuracy(sub)
+    p = sub.add_parser("backends", help="list the backends and whether their libraries are installed")
+    p.set_defaults(func=_cmd_backends)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as exc:
+        print(f"scabench: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("scabench: interrupted; finished units are kept, rerun the same command to resume", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
