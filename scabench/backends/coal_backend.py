@@ -1,0 +1,259 @@
+"""coal adapters: ``coal`` (primitives), ``coal-mesh`` (BVHModelOBBRSS) and ``coal-hull`` (Convex).
+
+Shape mapping, as for FCL (:mod:`.fcl_backend`): ``coal.Sphere(r)``; ``coal.Capsule(r, lz)``
+with ``lz = |b - a|`` the full segment length (coal stores ``halfLength = lz / 2``), centred at
+``(a + b) / 2`` along local z, a zero-length capsule as ``coal.Sphere(r)``;
+``coal.Ellipsoid(a, b, c)`` with the shape's rotation; no elliptical capsule primitive
+(:class:`~.base.Unsupported`; ``coal-mesh`` / ``coal-hull`` use a :mod:`.tessellation`).
+
+Conventions (checked in ``tests/backends/test_coal_backend.py``): ``getNearestPoint1/2`` are on
+object 1 / 2 in the world frame and ``normal`` points from object 1 towards object 2 with
+``p2 - p1 = min_distance * normal`` - the suite's convention, so they are used as they are.
+BVH-BVH queries return a zero normal; the normal then comes from the witness points.
+
+Quirks of coal 3.0 handled here:
+
+- A reused ``DistanceResult`` keeps the smallest distance it has seen on the GJK path (the return
+  value is right, the result object is not): every query builds a fresh request and result.
+- With ``epa_tolerance <= 1e-8`` EPA can fail on penetrating ellipsoid pairs and return
+  ``-1.797e308`` (``-DBL_MAX``) with witness points around 1e307: reported as
+  :class:`~.base.NoSignedDistance` (``solver_failure``), never as a distance.
+- BVH-BVH distance is 0 when the meshes intersect -> ``bvh_penetration``; a mesh inside another
+  is a triangle soup at positive distance -> ``contained``.
+- ``enable_nearest_points`` is deprecated (nearest points are always computed) and is not set.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+from dataclasses import dataclass
+
+import coal  # noqa: E402  (the registry imports this module only when coal is installed)
+import numpy as np
+
+from reference_impl.shapes import Shape
+
+from ._geometry import Frame, local_frame
+from .base import BackendBase, NoSignedDistance, Outcome
+from .tessellation import DEFAULT_LEVEL, LocalMesh, Tessellation, check_level, tessellate
+
+__all__ = ["CoalSettings", "SETTINGS", "CoalPrimitiveBackend", "CoalMeshBackend", "library_version",
+           "REQUEST_OPTIONS"]
+
+NO_ELLIPTICAL_CAPSULE = "no elliptical capsule primitive in coal; see coal-mesh / coal-hull"
+
+#: ``coal.DistanceRequest`` attributes a backend accepts as options (None keeps coal's default).
+REQUEST_OPTIONS = ("gjk_tolerance", "epa_tolerance", "gjk_max_iterations", "epa_max_iterations",
+                   "gjk_variant", "gjk_convergence_criterion", "gjk_initial_guess")
+
+
+@dataclass(frozen=True)
+class CoalSettings:
+    """Settings of the coal adapters.
+
+    Attributes
+    ----------
+    degenerate_capsule_length : float
+        A capsule segment at most this long (metres) becomes a sphere.
+    contact_distance : float
+        A BVH-BVH distance at or below this (metres) triggers the collision check.
+    epa_failure_fraction : float
+        A distance at or below ``-epa_failure_fraction * DBL_MAX`` is EPA's failure value.
+    cache_size : int
+        BVH / Convex models kept (LRU, keyed by tessellation; read once at import).
+    """
+
+    degenerate_capsule_length: float = 0.0
+    contact_distance: float = 0.0
+    epa_failure_fraction: float = 0.5
+    cache_size: int = 128
+
+
+SETTINGS = CoalSettings()
+
+
+def library_version() -> str:
+    """``"coal <version>"``."""
+    return f"coal {coal.__version__}"
+
+
+def _transform(frame: Frame) -> coal.Transform3s:
+    return coal.Transform3s(np.array(frame.rotation), np.array(frame.translation))
+
+
+def _primitive(shape: Shape):
+    frame = local_frame(shape, SETTINGS.degenerate_capsule_length)
+    a, b, c = (float(x) for x in frame.semi_axes)
+    if shape.kind == "sphere" or (shape.kind == "capsule" and frame.half_length == 0.0):
+        return coal.Sphere(a), frame
+    if shape.kind == "capsule":
+        return coal.Capsule(a, 2.0 * frame.half_length), frame
+    if shape.kind == "ellipsoid":
+        return coal.Ellipsoid(a, b, c), frame
+    raise ValueError(f"no coal primitive for {shape.kind}")  # guarded by _unsupported_reason
+
+
+def _check_options(options: dict) -> dict:
+    unknown = sorted(set(options) - set(REQUEST_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown option(s) for a coal backend: {unknown}; accepted: {REQUEST_OPTIONS}")
+    out = {}
+    for key, value in options.items():
+        if value is None:
+            continue
+        if key in ("gjk_tolerance", "epa_tolerance"):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{key}: must be a finite number > 0, got {value!r}")
+            value = float(value)
+        elif key in ("gjk_max_iterations", "epa_max_iterations"):
+            if not (isinstance(value, int) and value > 0):
+                raise ValueError(f"{key}: must be an integer > 0, got {value!r}")
+        elif key == "gjk_variant" and isinstance(value, str):
+            value = getattr(coal.GJKVariant, value)
+        out[key] = value
+    return out
+
+
+class _CoalBase(BackendBase):
+    def __init__(self, options: dict):
+        self.options = _check_options(options)
+        self.version = library_version()
+
+    def _request(self) -> coal.DistanceRequest:
+        request = coal.DistanceRequest()
+        for key, value in self.options.items():
+            setattr(request, key, value)
+        return request
+
+    def _query(self, g1, f1: Frame, g2, f2: Frame):
+        """One coal distance query with a fresh request and result (never reuse a DistanceResult)."""
+        result = coal.DistanceResult()
+        coal.distance(g1, _transform(f1), g2, _transform(f2), self._request(), result)
+        return float(result.min_distance), result
+
+    def _epa_failure(self, d: float) -> NoSignedDistance | None:
+        if d <= -SETTINGS.epa_failure_fraction * sys.float_info.max:
+            tol = self.options.get("epa_tolerance", coal.DistanceRequest().epa_tolerance)
+            return NoSignedDistance(
+                f"coal EPA failed and returned {d:.4g} (-DBL_MAX) with epa_tolerance={tol:g}; a known "
+                "failure for penetrating pairs when epa_tolerance <= 1e-8", "solver_failure", d, self.name)
+        return None
+
+    def _request_info(self) -> dict:
+        request = self._request()
+        return {key: (str(getattr(request, key)) if key in ("gjk_variant", "gjk_convergence_criterion",
+                                                            "gjk_initial_guess") else getattr(request, key))
+                for key in REQUEST_OPTIONS}
+
+
+class CoalPrimitiveBackend(_CoalBase):
+    """coal primitives (sphere, capsule, ellipsoid).
+
+    Parameters
+    ----------
+    **options
+        ``coal.DistanceRequest`` attributes from :data:`REQUEST_OPTIONS` (e.g. ``epa_tolerance``);
+        unset ones keep coal's defaults.
+    """
+
+    def __init__(self, **options):
+        super().__init__(options)
+        self.name = "coal"
+
+    @property
+    def info(self) -> dict:
+        return {"request": self._request_info()}
+
+    def _unsupported_reason(self, kind_a: str, kind_b: str) -> str | None:
+        if "elliptical_capsule" in (kind_a, kind_b):
+            return NO_ELLIPTICAL_CAPSULE
+        return None
+
+    def _distance(self, A: Shape, B: Shape) -> Outcome:
+        ga, fa = _primitive(A)
+        gb, fb = _primitive(B)
+        d, result = self._query(ga, fa, gb, fb)
+        failure = self._epa_failure(d)
+        if failure is not None:
+            return failure
+        return self._finish(A, B, d, result.getNearestPoint1(), result.getNearestPoint2(), result.normal)
+
+
+@functools.lru_cache(maxsize=SETTINGS.cache_size)
+def _bvh(mesh: LocalMesh):
+    model = coal.BVHModelOBBRSS()
+    model.beginModel(len(mesh.faces), len(mesh.vertices))
+    model.addVertices(np.array(mesh.vertices))
+    model.addTriangles(np.array(mesh.faces, dtype=np.int64))
+    model.endModel()
+    return model
+
+
+@functools.lru_cache(maxsize=SETTINGS.cache_size)
+def _convex(mesh: LocalMesh):
+    points = coal.StdVec_Vec3s()
+    points.extend(list(np.array(mesh.vertices)))
+    triangles = coal.StdVec_Triangle()
+    triangles.extend([coal.Triangle(int(i), int(j), int(k)) for i, j, k in mesh.faces])
+    return coal.Convex(points, triangles)
+
+
+def _contained(ta: Tessellation, tb: Tessellation) -> bool:
+    return bool(tb.contains(ta.vertices[:1])[0] or ta.contains(tb.vertices[:1])[0])
+
+
+class CoalMeshBackend(_CoalBase):
+    """coal on tessellations: ``coal-mesh`` (BVHModelOBBRSS) or ``coal-hull`` (Convex, GJK/EPA).
+
+    Parameters
+    ----------
+    level : str
+        Tessellation level, one of :data:`.tessellation.LEVEL_ORDER`.
+    hull : bool
+        False for the BVH triangle mesh, True for ``coal.Convex``.
+    **options
+        ``coal.DistanceRequest`` attributes, as for :class:`CoalPrimitiveBackend`.
+    """
+
+    def __init__(self, level: str = DEFAULT_LEVEL, hull: bool = False, **options):
+        super().__init__(options)
+        self.level = check_level(level).name
+        self.hull = bool(hull)
+        self.name = f"coal-{'hull' if self.hull else 'mesh'}@{self.level}"
+
+    @property
+    def info(self) -> dict:
+        lv = check_level(self.level)
+        return {"geometry": "coal.Convex" if self.hull else "coal.BVHModelOBBRSS", "tessellation": self.level,
+                "n_around": lv.n_around, "n_lat": lv.n_lat, "request": self._request_info(),
+                "hausdorff": "per shape: see pair_info"}
+
+    def pair_info(self, A: Shape, B: Shape) -> dict:
+        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
+                "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
+
+    def _distance(self, A: Shape, B: Shape) -> Outcome:
+        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        build = _convex if self.hull else _bvh
+        ga, gb = build(ta.mesh), build(tb.mesh)
+        d, result = self._query(ga, ta.frame, gb, tb.frame)
+        failure = self._epa_failure(d)
+        if failure is not None:
+            return failure
+        if not self.hull:
+            if d <= SETTINGS.contact_distance and math.isfinite(d):
+                request = coal.CollisionRequest()
+                collision = coal.CollisionResult()
+                if coal.collide(ga, _transform(ta.frame), gb, _transform(tb.frame), request, collision) > 0:
+                    return NoSignedDistance(
+                        f"coal BVH-BVH distance returned {d!r} for intersecting meshes: it is unsigned "
+                        "(0 on penetration)", "bvh_penetration", d, self.name)
+            elif d > 0 and _contained(ta, tb):
+                return NoSignedDistance(
+                    f"coal BVH-BVH distance returned {d!r} but one mesh lies inside the other: a BVH is "
+                    "a triangle soup with no inside", "contained", d, self.name)
+        normal = None if not self.hull else result.normal
+        return self._finish(A, B, d, result.getNearestPoint1(), result.getNearestPoint2(), normal)

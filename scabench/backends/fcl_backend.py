@@ -1,0 +1,239 @@
+"""python-fcl adapters: ``fcl`` (signed request), ``fcl-unsigned``, ``fcl-mesh`` and ``fcl-hull``.
+
+Shape mapping (all poses through ``fcl.Transform(R, t)`` of :func:`._geometry.local_frame`):
+
+- Sphere -> ``fcl.Sphere(r)``.
+- Capsule(a, b, r) -> ``fcl.Capsule(r, lz=|b - a|)``, centred at ``(a + b) / 2`` with local z along
+  ``b - a``. A zero-length capsule becomes ``fcl.Sphere(r)`` in the signed backend; the unsigned
+  backend keeps ``fcl.Capsule(r, 0)`` so that capsule-capsule stays on FCL's analytic path.
+- Ellipsoid -> ``fcl.Ellipsoid(a, b, c)`` with the shape's rotation.
+- EllipticalCapsule -> no FCL primitive: :class:`~.base.Unsupported` from the primitive backends;
+  ``fcl-mesh`` / ``fcl-hull`` use a :mod:`.tessellation`.
+
+Quirks of python-fcl 0.7 handled here (each has a test in ``tests/backends/test_fcl_backend.py``):
+
+- ``fcl.distance`` copies into the Python ``DistanceResult`` only when the new distance is
+  *smaller* than the one it holds: a reused result only ever decreases. Every query here builds a
+  fresh request and result.
+- ``DistanceRequest(gjk_solver_type=...)`` is ignored: the binding passes it to the C++
+  constructor's third parameter, which is ``rel_err``, and the solver stays libccd. The adapters
+  therefore offer no solver choice and reject a ``gjk_solver_type`` option.
+- With ``enable_signed_distance=True`` primitive pairs go through GJK/EPA (libccd; the
+  tolerance, 1e-6, is not settable from Python), errors around 1e-6 to 1e-5 m.
+- With ``enable_signed_distance=False`` capsule-capsule is analytic and still negative on
+  penetration, but every other penetrating primitive pair returns ``-1`` (implementation
+  defined): reported as :class:`~.base.NoSignedDistance` (``unsigned_sentinel``).
+- BVH-BVH distance is unsigned: 0 when the meshes intersect (fcl #221, #491) -> ``bvh_penetration``;
+  a mesh lying wholly inside another is a triangle soup at positive distance -> ``contained``
+  (detected with the tessellations' own convex containment test).
+- A primitive against a BVH returns witness points in the objects' *local* frames and garbage
+  on penetration; the mesh backend therefore always pairs two meshes.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import fcl  # noqa: E402  (the registry imports this module only when python-fcl is installed)
+import numpy as np
+
+from reference_impl.shapes import Shape
+
+from ._geometry import Frame, local_frame
+from .base import BackendBase, NoSignedDistance, Outcome
+from .tessellation import DEFAULT_LEVEL, LocalMesh, Tessellation, check_level, tessellate
+
+__all__ = ["FCLSettings", "SETTINGS", "FCLPrimitiveBackend", "FCLMeshBackend", "library_version"]
+
+NO_ELLIPTICAL_CAPSULE = "no elliptical capsule primitive in FCL; see fcl-mesh / fcl-hull"
+PRIMITIVE_KINDS = frozenset({"sphere", "capsule", "ellipsoid"})
+
+
+@dataclass(frozen=True)
+class FCLSettings:
+    """Settings of the FCL adapters.
+
+    Attributes
+    ----------
+    degenerate_capsule_length : float
+        A capsule segment at most this long (metres) is a zero-length capsule.
+    contact_distance : float
+        A BVH-BVH distance at or below this (metres) triggers the collision check that tells a
+        genuine contact from FCL's unsigned 0 on penetration.
+    cache_size : int
+        BVH / Convex models kept (LRU, keyed by tessellation; read once at import).
+    concentric_sphere_ratio : float
+        The signed sphere-sphere query is not made when the centres are closer than this times the
+        sum of the radii: python-fcl 0.7.0.11's GJK/EPA never returns there (seen: radii 5 and 3 cm,
+        centres 1e-4 m apart or closer hang; 1e-3 m returns).
+    """
+
+    degenerate_capsule_length: float = 0.0
+    contact_distance: float = 0.0
+    cache_size: int = 128
+    concentric_sphere_ratio: float = 0.01
+
+
+SETTINGS = FCLSettings()
+
+
+def library_version() -> str:
+    """``"python-fcl <version>"``."""
+    from fcl.version import __version__
+
+    return f"python-fcl {__version__}"
+
+
+def _transform(frame: Frame) -> fcl.Transform:
+    return fcl.Transform(np.array(frame.rotation), np.array(frame.translation))
+
+
+def _primitive(shape: Shape, zero_length_as_sphere: bool) -> tuple[object, Frame]:
+    frame = local_frame(shape, SETTINGS.degenerate_capsule_length)
+    a, b, c = (float(x) for x in frame.semi_axes)
+    if shape.kind == "sphere":
+        return fcl.Sphere(a), frame
+    if shape.kind == "capsule":
+        if frame.half_length == 0.0 and zero_length_as_sphere:
+            return fcl.Sphere(a), frame
+        return fcl.Capsule(a, 2.0 * frame.half_length), frame
+    if shape.kind == "ellipsoid":
+        return fcl.Ellipsoid(a, b, c), frame
+    raise ValueError(f"no FCL primitive for {shape.kind}")  # guarded by _unsupported_reason
+
+
+def _query(g1, f1: Frame, g2, f2: Frame, signed: bool):
+    """One FCL distance query with a fresh request and result (never reuse a DistanceResult)."""
+    o1 = fcl.CollisionObject(g1, _transform(f1))
+    o2 = fcl.CollisionObject(g2, _transform(f2))
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=signed)
+    result = fcl.DistanceResult()
+    d = fcl.distance(o1, o2, request, result)
+    return float(d), result, o1, o2
+
+
+def _reject_solver_option(options: dict) -> None:
+    if "gjk_solver_type" in options:
+        raise ValueError("gjk_solver_type: python-fcl ignores it (the binding passes it as the C++ "
+                         "DistanceRequest's rel_err; the solver is always libccd), so it is not offered")
+    if options:
+        raise ValueError(f"unknown option(s) for an FCL backend: {sorted(options)}")
+
+
+class FCLPrimitiveBackend(BackendBase):
+    """FCL primitives (sphere, capsule, ellipsoid).
+
+    Parameters
+    ----------
+    signed : bool
+        ``enable_signed_distance`` of the request: True is backend ``fcl`` (GJK/EPA), False is
+        ``fcl-unsigned`` (analytic capsule-capsule; other penetrating pairs have no signed value).
+    """
+
+    def __init__(self, signed: bool = True, **options):
+        _reject_solver_option(options)
+        self.signed = bool(signed)
+        self.name = "fcl" if self.signed else "fcl-unsigned"
+        self.version = library_version()
+
+    @property
+    def info(self) -> dict:
+        return {"enable_signed_distance": self.signed, "gjk_solver": "libccd (not selectable from python-fcl)",
+                "distance_tolerance": "FCL default (not settable from python-fcl)"}
+
+    def _unsupported_reason(self, kind_a: str, kind_b: str) -> str | None:
+        if "elliptical_capsule" in (kind_a, kind_b):
+            return NO_ELLIPTICAL_CAPSULE
+        return None
+
+    def _distance(self, A: Shape, B: Shape) -> Outcome:
+        ga, fa = _primitive(A, zero_length_as_sphere=self.signed)
+        gb, fb = _primitive(B, zero_length_as_sphere=self.signed)
+        if self.signed and isinstance(ga, fcl.Sphere) and isinstance(gb, fcl.Sphere):
+            gap = float(np.linalg.norm(np.asarray(fb.translation) - np.asarray(fa.translation)))
+            if gap < SETTINGS.concentric_sphere_ratio * (ga.radius + gb.radius):
+                return NoSignedDistance(
+                    f"FCL's signed sphere-sphere query (GJK/EPA) does not terminate for nearly concentric "
+                    f"spheres (centres {gap:.3g} m apart); not called", "solver_failure", None, self.name)
+        d, result, _, _ = _query(ga, fa, gb, fb, self.signed)
+        if not self.signed and d < 0 and not (isinstance(ga, fcl.Capsule) and isinstance(gb, fcl.Capsule)):
+            return NoSignedDistance(
+                f"python-fcl with enable_signed_distance=False returned {d!r} for penetrating "
+                f"{A.kind}-{B.kind}: an implementation-defined value; only capsule-capsule is analytic "
+                "and signed on this path (use backend 'fcl')", "unsigned_sentinel", d, self.name)
+        pa, pb = result.nearest_points
+        return self._finish(A, B, d, pa, pb)
+
+
+@functools.lru_cache(maxsize=SETTINGS.cache_size)
+def _bvh(mesh: LocalMesh):
+    model = fcl.BVHModel()
+    model.beginModel(len(mesh.faces), len(mesh.vertices))
+    model.addSubModel(np.array(mesh.vertices), np.array(mesh.faces))
+    model.endModel()
+    return model
+
+
+@functools.lru_cache(maxsize=SETTINGS.cache_size)
+def _convex(mesh: LocalMesh):
+    faces = np.column_stack([np.full(len(mesh.faces), 3), mesh.faces]).ravel()
+    return fcl.Convex(np.array(mesh.vertices), len(mesh.faces), faces.tolist())
+
+
+def _contained(ta: Tessellation, tb: Tessellation) -> bool:
+    """Whether one (convex) tessellation has a vertex inside the other."""
+    return bool(tb.contains(ta.vertices[:1])[0] or ta.contains(tb.vertices[:1])[0])
+
+
+class FCLMeshBackend(BackendBase):
+    """FCL on tessellations: ``fcl-mesh`` (BVHModel, OBBRSS) or ``fcl-hull`` (Convex).
+
+    Both shapes are tessellated (:func:`.tessellation.tessellate`) at ``level``; the models are
+    built once per size and level and posed per query.
+
+    Parameters
+    ----------
+    level : str
+        Tessellation level, one of :data:`.tessellation.LEVEL_ORDER`.
+    hull : bool
+        False for the BVH triangle mesh, True for the convex hull (``fcl.Convex``, GJK/EPA).
+    """
+
+    def __init__(self, level: str = DEFAULT_LEVEL, hull: bool = False, **options):
+        _reject_solver_option(options)
+        self.level = check_level(level).name
+        self.hull = bool(hull)
+        self.name = f"fcl-{'hull' if self.hull else 'mesh'}@{self.level}"
+        self.version = library_version()
+
+    @property
+    def info(self) -> dict:
+        lv = check_level(self.level)
+        return {"geometry": "fcl.Convex" if self.hull else "fcl.BVHModel (OBBRSS)", "tessellation": self.level,
+                "n_around": lv.n_around, "n_lat": lv.n_lat, "enable_signed_distance": True,
+                "hausdorff": "per shape: see pair_info"}
+
+    def pair_info(self, A: Shape, B: Shape) -> dict:
+        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
+                "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
+
+    def _distance(self, A: Shape, B: Shape) -> Outcome:
+        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        build = _convex if self.hull else _bvh
+        d, result, o1, o2 = _query(build(ta.mesh), ta.frame, build(tb.mesh), tb.frame, signed=True)
+        if not self.hull:
+            if d <= SETTINGS.contact_distance and math.isfinite(d):
+                colliding = fcl.collide(o1, o2, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+                if colliding:
+                    return NoSignedDistance(
+                        f"FCL BVH-BVH distance returned {d!r} for intersecting meshes: it is unsigned "
+                        "(0 on penetration, fcl #221 / #491)", "bvh_penetration", d, self.name)
+            elif d > 0 and _contained(ta, tb):
+                return NoSignedDistance(
+                    f"FCL BVH-BVH distance returned {d!r} but one mesh lies inside the other: a BVH "
+                    "is a triangle soup with no inside", "contained", d, self.name)
+        pa, pb = result.nearest_points
+        return self._finish(A, B, d, pa, pb)

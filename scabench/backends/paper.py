@@ -1,0 +1,24 @@
+"""The paper-faithful variant, :func:`reference_impl.paper.signed_distance`, as a backend.
+
+Eqs (1)-(12) of Dube & Tapson as written; its documented deviations from the exact answer
+are a result the suite measures. Same wrapper as :mod:`.reference` (a ``NotImplementedError``
+for a pair becomes :class:`~scabench.backends.base.Unsupported`).
+"""
+
+from __future__ import annotations
+
+from .reference import ReferenceBackend
+
+__all__ = ["PaperBackend"]
+
+
+class PaperBackend(ReferenceBackend):
+    """The paper's method (eqs 1-12) from :mod:`reference_impl.paper`."""
+
+    def __init__(self, name: str = "paper"):
+        super().__init__(name=name, method="paper eqs (1)-(12), as written")
+
+    def _fn(self):
+        from reference_impl import paper
+
+        return paper.signed_distance
