@@ -31,6 +31,8 @@ def _f(t, e2, w, n):
     for i in range(n):
         if w[i] > 0.0:
             d = t + e2[i]
+            if d == 0.0:
+                return np.inf
             total += w[i] / (d * d)
     return total
 
@@ -41,6 +43,8 @@ def _df(t, e2, w, n):
     for i in range(n):
         if w[i] > 0.0:
             d = t + e2[i]
+            if d == 0.0:
+                continue  # only reached at a merged pole's neighbour; the bracket logic copes
             total -= 2.0 * w[i] / (d * d * d)
     return total
 
@@ -135,7 +139,8 @@ def normal_feet(e, y, out):
     for k in range(n):
         i = order[k]
         p = -e2[i]
-        if npoles > 0 and poles[npoles - 1] == p:
+        # Semi-axes equal to ~1e-13 share a pole: the gap between them is too narrow for floats.
+        if npoles > 0 and p - poles[npoles - 1] <= 1e-13 * abs(p):
             weight[npoles - 1] += w[i]
         else:
             poles[npoles] = p
@@ -185,7 +190,7 @@ def normal_feet(e, y, out):
         rad = 1.0
         first = -1
         for j in range(n):
-            if -e2[j] == t:
+            if abs(e2[j] + t) <= 1e-13 * abs(t):
                 if first < 0:
                     first = j
             else:
@@ -195,7 +200,7 @@ def normal_feet(e, y, out):
             continue
         for sgn in (1.0, -1.0):
             for j in range(n):
-                if -e2[j] == t:
+                if abs(e2[j] + t) <= 1e-13 * abs(t):
                     out[count, j] = 0.0
                 else:
                     out[count, j] = y[j] / (e2[j] + t)
@@ -238,7 +243,7 @@ def closest_point(e, y, x_out):
     lo = -emin2
     wlast = 0.0
     for i in range(n):
-        if e2[i] == emin2:
+        if e2[i] - emin2 <= 1e-13 * emin2:
             wlast += w[i]
     best = np.inf
     ynorm = 0.0
@@ -261,7 +266,7 @@ def closest_point(e, y, x_out):
         first = -1
         xs = np.empty(n)
         for j in range(n):
-            if e2[j] == emin2:
+            if e2[j] - emin2 <= 1e-13 * emin2:
                 xs[j] = 0.0
                 if first < 0:
                     first = j
