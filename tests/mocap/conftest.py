@@ -1,0 +1,21 @@
+"""Shared fixtures: the shipped clips, loaded from a local copy only (tests never download)."""
+
+import pytest
+
+from scabench.data import ClipNotFoundError, load_clip
+
+
+@pytest.fixture(scope="session")
+def shipped_clip():
+    """Load a registered clip from a local copy (never downloads); skip if there is none."""
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            try:
+                cache[name] = load_clip(name, download=False)
+            except ClipNotFoundError as exc:
+                pytest.skip(f"clip not available locally: {exc}")
+        return cache[name]
+
+    return get
