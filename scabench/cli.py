@@ -115,6 +115,58 @@ def _check_backends(names) -> None:
             raise SystemExit(f"scabench: --backends {name}: {exc}") from None
 
 
+def _add_hunt(sub):
+    p = sub.add_parser(
+        "hunt",
+        help="search for a backend's worst disagreement with the exact reference",
+        description="Hypothesis search (targeting |error|, then shrinking) for the pair on which BACKEND "
+        "disagrees most with the exact reference. The minimal counterexample is saved under cases/found/ "
+        "(with the backend, the error and the library version) and replayed by `scabench accuracy`.",
+    )
+    p.add_argument("--backend", required=True, help="backend name or package.module:factory")
+    p.add_argument("--pair", nargs="+", metavar="KIND-KIND",
+                   help="pair types, e.g. capsule-elliptical_capsule (default: every pair the backend supports)")
+    p.add_argument("--budget", type=int, default=200, help="examples per pair type (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="hypothesis seed (default: %(default)s)")
+    p.add_argument("--found-dir", default=None, help="where counterexamples go (default: cases/found)")
+    p.add_argument("--no-save", action="store_true", help="do not write counterexamples")
+    p.set_defaults(func=_cmd_hunt)
+
+
+def _parse_pairs(values):
+    import reference_impl as ri
+
+    if not values:
+        return list(ri.PAIR_KINDS)
+    known = {f"{a}-{b}": (a, b) for a, b in ri.PAIR_KINDS} | {f"{b}-{a}": (b, a) for a, b in ri.PAIR_KINDS}
+    out = []
+    for v in values:
+        if v not in known:
+            raise ValueError(f"--pair {v}: expected one of {', '.join(sorted(known))}")
+        out.append(known[v])
+    return out
+
+
+def _cmd_hunt(args) -> int:
+    import pandas as pd
+    from tqdm import tqdm
+
+    from .backends import get_backend
+    from .hunt import hunt_pair
+
+    _check_backends([args.backend])
+    backend = get_backend(args.backend)
+    pairs = [p for p in _parse_pairs(args.pair) if backend.supports(*p)]
+    rows = []
+    for pair in tqdm(pairs, desc=f"hunt {backend.name}", unit="pair", file=sys.stderr):
+        result = hunt_pair(args.backend, pair, budget=args.budget, seed=args.seed, save=not args.no_save,
+                           found_dir=args.found_dir)
+        rows.append(result.row())
+    table = pd.DataFrame(rows)
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    return 0
+
+
 def _cmd_backends(args) -> int:
     from .backends import available_backends
 
@@ -133,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     _add_accuracy(sub)
+    _add_hunt(sub)
     p = sub.add_parser("backends", help="list the backends and whether their libraries are installed")
     p.set_defaults(func=_cmd_backends)
     return parser

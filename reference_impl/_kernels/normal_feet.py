@@ -84,11 +84,30 @@ def _bisect_df(lo, hi, e2, w, n):
 
 
 @njit(cache=True)
-def _push_root(t, y, e2, n, out, count):
-    norm = 0.0
+def _foot(t, y, e, e2, n, x):
+    """Surface point ``x_i = e_i^2 y_i / (t + e_i^2)``; components whose pole ``t`` sits on
+    (numerically: a root within one ulp of a pole) are completed from the surface equation."""
+    rad = 1.0
     for i in range(n):
         d = t + e2[i]
-        out[count, i] = y[i] / d if d != 0.0 else 0.0
+        if d != 0.0:
+            x[i] = e2[i] * y[i] / d
+            rad -= x[i] * x[i] / e2[i]
+    for i in range(n):
+        if t + e2[i] == 0.0:
+            x[i] = e[i] * np.sqrt(max(rad, 0.0))
+            if y[i] < 0.0:
+                x[i] = -x[i]
+            rad = 0.0
+
+
+@njit(cache=True)
+def _push_root(t, y, e, e2, n, out, count):
+    x = np.empty(n)
+    _foot(t, y, e, e2, n, x)
+    norm = 0.0
+    for i in range(n):
+        out[count, i] = x[i] / e2[i]  # outward normal
         norm += out[count, i] * out[count, i]
     if norm > 0.0 and np.isfinite(norm):
         return count + 1
@@ -156,12 +175,12 @@ def normal_feet(e, y, out):
         lo = poles[npoles - 1]
         if weight[npoles - 1] > 0.0 or _f(lo, e2, w, n) > 0.0:
             hi = max(reach, lo + reach)
-            count = _push_root(_bisect_f(lo, hi, e2, w, n, True), y, e2, n, out, count)
+            count = _push_root(_bisect_f(lo, hi, e2, w, n, True), y, e, e2, n, out, count)
         # Left of the first pole: G increases from 0; one root (the farthest point).
         hi = poles[0]
         if weight[0] > 0.0 or _f(hi, e2, w, n) > 0.0:
             lo = hi - reach - abs(hi)
-            count = _push_root(_bisect_f(lo, hi, e2, w, n, False), y, e2, n, out, count)
+            count = _push_root(_bisect_f(lo, hi, e2, w, n, False), y, e, e2, n, out, count)
         # Gaps between poles: G convex, zero or two roots around its minimum.
         for k in range(npoles - 1):
             lo = poles[k]
@@ -176,12 +195,12 @@ def normal_feet(e, y, out):
                 tm = _bisect_df(lo, hi, e2, w, n)
             fm = _f(tm, e2, w, n)
             if fm == 0.0:
-                count = _push_root(tm, y, e2, n, out, count)
+                count = _push_root(tm, y, e, e2, n, out, count)
             elif fm < 0.0:
                 if tm > lo and (lo_inf or _f(lo, e2, w, n) > 0.0):
-                    count = _push_root(_bisect_f(lo, tm, e2, w, n, True), y, e2, n, out, count)
+                    count = _push_root(_bisect_f(lo, tm, e2, w, n, True), y, e, e2, n, out, count)
                 if tm < hi and (hi_inf or _f(hi, e2, w, n) > 0.0):
-                    count = _push_root(_bisect_f(tm, hi, e2, w, n, False), y, e2, n, out, count)
+                    count = _push_root(_bisect_f(tm, hi, e2, w, n, False), y, e, e2, n, out, count)
     # Weightless poles: t = -e_i^2 with x_i free.
     for k in range(npoles):
         if weight[k] > 0.0:
@@ -254,11 +273,10 @@ def closest_point(e, y, x_out):
     reach = emax * np.sqrt(ynorm)
     if wlast > 0.0 or _f(lo, e2, w, n) > 0.0:
         t = _bisect_f(lo, max(reach, lo + reach), e2, w, n, True) if reach > 0.0 else 0.0
+        _foot(t, y, e, e2, n, x_out)
         dist2 = 0.0
         for i in range(n):
-            xi = e2[i] * y[i] / (t + e2[i])
-            x_out[i] = xi
-            dist2 += (y[i] - xi) ** 2
+            dist2 += (y[i] - x_out[i]) ** 2
         best = dist2
     if wlast == 0.0:
         # x_i free on the smallest axes: t = -emin^2.
