@@ -1,0 +1,386 @@
+"""The dance case study: mocap on the Table II humanoid, the paper's avoidance, and its metrics.
+
+Per clip: retarget the motion (steps 1-4 of the paper's section IV.D, :mod:`scabench.humanoid`),
+then for each variant correct every frame's posture (steps 5-7) and measure the result with the
+**exact** model, whatever model the variant detected collisions with.
+
+Variants
+--------
+``none``
+    The IK posture as is.
+``avoid``
+    The paper's law: for each limb in collision (d <= 0), adjust the upper joint (shoulder or hip
+    abduction) by eq (13), recompute, and if the lower segment (forearm or shank) still collides
+    adjust the lower joint (shoulder rotation or knee) by eq (15). Arm-torso, arm-head/neck and
+    arm-leg collisions move only the arm; arm-arm and leg-leg move both limbs.
+``avoid+join``
+    ``avoid`` plus the joining function of eq (16) on the abduction for 0 < d < d_t.
+``ours``
+    What measurement shows missing from the paper: the correction is repeated until the limb is
+    clear (at most ``max_iterations`` times), and the joining offset is a smoothstep from the
+    correction at contact down to zero at d_t (:func:`reference_impl.avoidance.blended_joining_angle`),
+    continuous where avoidance starts and where the band ends.
+
+Documented readings (the paper is silent): the sense of each correction is the one that increases
+the distance (its sign is read off a finite difference of the pair distance, since the paper's
+signs assume its own joint conventions); ``theta_col`` = 2 degrees; the collision point ``p_c`` is the
+witness point on the limb; ``l`` in eq (14) is the length of the segment that was hit. The upper arm
+is attached 2 cm from the torso surface with a 4 cm radius, so its capsule always overlaps the
+upper torso by ``arm_radius - glenohumeral_gap`` (2 cm) at the shoulder: that structural overlap is
+an *allowance* added to the upper arm-upper torso distance, so "collision" there means going deeper
+than the attachment itself (the paper: "the maximum collision distance that can be attained is 2 cm").
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+import reference_impl as ri
+from reference_impl.avoidance import (
+    PAPER_FACTOR,
+    PAPER_THRESHOLD_M,
+    avoidance_angle,
+    blended_joining_angle,
+    joining_angle,
+    lever_ratio,
+)
+
+from .humanoid.volumes import pair_batches, volume_poses
+
+__all__ = ["VARIANTS", "DanceConfig", "PairEvaluator", "correct_trajectory", "dance_metrics", "LIMBS"]
+
+VARIANTS = ("none", "avoid", "avoid+join", "ours")
+
+
+@dataclass(frozen=True)
+class Limb:
+    """A moving chain the avoidance law acts on."""
+
+    name: str
+    upper: str  # upper segment volume
+    lower: str  # lower segment volume
+    joint: str  # landmark of the proximal joint (p_S of eq 14)
+    upper_dof: str  # adjusted by eq (13)
+    lower_dof: str  # adjusted by eq (15)
+    upper_length: str  # model parameter names
+    lower_length: str
+    is_arm: bool
+
+
+LIMBS = (
+    Limb("left_arm", "left_upper_arm", "left_forearm", "left_shoulder", "left_shoulder_abduction",
+         "left_shoulder_rotation", "upper_arm_length", "forearm_length", True),
+    Limb("right_arm", "right_upper_arm", "right_forearm", "right_shoulder", "right_shoulder_abduction",
+         "right_shoulder_rotation", "upper_arm_length", "forearm_length", True),
+    Limb("left_leg", "left_thigh", "left_shank", "left_hip", "left_hip_abduction", "left_knee",
+         "thigh_length", "lower_leg_length", False),
+    Limb("right_leg", "right_thigh", "right_shank", "right_hip", "right_hip_abduction", "right_knee",
+         "thigh_length", "lower_leg_length", False),
+)
+
+
+@dataclass(frozen=True)
+class DanceConfig:
+    """Parameters of the avoidance and joining laws.
+
+    Attributes
+    ----------
+    theta_col : float
+        Collision-avoidance angle of eqs (13)-(16), radians (not given by the paper).
+    threshold_m : float
+        d_t of eq (16) (paper: 2 cm).
+    factor : float
+        f of eq (16) (paper: 2.5).
+    max_iterations : int
+        Repetitions of the correction in the ``ours`` variant.
+    fd_step : float
+        Finite-difference step (radians) that reads off the sense of a correction.
+    """
+
+    theta_col: float = float(np.deg2rad(2.0))
+    threshold_m: float = PAPER_THRESHOLD_M
+    factor: float = PAPER_FACTOR
+    max_iterations: int = 8
+    fd_step: float = 1e-4
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _param(model, name: str) -> float:
+    p = model.parameters[name]
+    return float(p.value if hasattr(p, "value") else p)
+
+
+@dataclass
+class PairEvaluator:
+    """Signed distances of selected collision pairs of one posture, with a chosen model.
+
+    ``collision_model`` is ``"exact"`` or ``"paper"``; pairs the paper does not define (two elliptic
+    volumes) fall back to the exact distance. Distances include the structural allowance of the
+    upper arm-upper torso pairs (see the module docstring).
+    """
+
+    model: object
+    collision_model: str = "exact"
+    allowance: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        if self.collision_model not in ("exact", "paper"):
+            raise ValueError(f"collision_model: expected 'exact' or 'paper', got {self.collision_model!r}")
+        names = self.model.pair_names
+        allow = _param(self.model, "arm_radius") - _param(self.model, "glenohumeral_gap")
+        self.allowance = np.array(
+            [max(allow, 0.0) if {"upper_torso"} & set(p) and any(n.endswith("upper_arm") for n in p) else 0.0
+             for p in names])
+        self._function = ri.signed_distance if self.collision_model == "exact" else ri.paper.signed_distance
+
+    def evaluate(self, poses, rows=None, exact: bool = False):
+        """Distances of ``rows`` of ``model.pairs`` (default all) for the posture(s) in ``poses``.
+
+        Returns
+        -------
+        d : array, shape (..., R)
+            Signed distance plus allowance.
+        p_first, p_second : array, shape (..., R, 3)
+            Witness points on the pair's first and second volume.
+        n_first_to_second : array, shape (..., R, 3)
+        """
+        rows = np.arange(len(self.model.pairs)) if rows is None else np.asarray(rows, dtype=np.int64)
+        lead = poses.center.shape[:-2]
+        d = np.empty(lead + (len(rows),))
+        p1 = np.empty(lead + (len(rows), 3))
+        p2 = np.empty_like(p1)
+        n12 = np.empty_like(p1)
+        position = {int(r): i for i, r in enumerate(rows)}
+        function = ri.signed_distance if exact else self._function
+        for batch in pair_batches(self.model, poses, self.model.pairs[rows]):
+            kinds = batch.kinds
+            use = function if (function is ri.signed_distance or ri.paper.supports(*kinds)) else ri.signed_distance
+            res = use(batch.shape_a, batch.shape_b)
+            cols = np.array([position[int(rows[k])] for k in batch.pair_index])
+            first = self.model.pairs[rows[batch.pair_index], 0]
+            swap = first != batch.volume_a  # the batch put the pair's second volume on side A
+            dist = batch.unflatten(np.atleast_1d(res.distance))
+            pa = batch.unflatten(np.reshape(res.point_a, (-1, 3)))
+            pb = batch.unflatten(np.reshape(res.point_b, (-1, 3)))
+            nn = batch.unflatten(np.reshape(res.normal, (-1, 3)))
+            d[..., cols] = dist
+            p1[..., cols, :] = np.where(swap[:, None], pb, pa)
+            p2[..., cols, :] = np.where(swap[:, None], pa, pb)
+            n12[..., cols, :] = np.where(swap[:, None], -nn, nn)
+        return d + self.allowance[rows], p1, p2, n12
+
+
+def _limb_of(volume: str):
+    for limb in LIMBS:
+        if volume in (limb.upper, limb.lower):
+            return limb
+    return None
+
+
+def _moving_rows(model) -> dict[str, np.ndarray]:
+    """For each limb, the pair rows whose collisions move it (Table I rules)."""
+    out = {limb.name: [] for limb in LIMBS}
+    for row, (a, b) in enumerate(model.pair_names):
+        la, lb = _limb_of(a), _limb_of(b)
+        for mine, other in ((la, lb), (lb, la)):
+            if mine is None:
+                continue
+            if other is None or other.is_arm == mine.is_arm or mine.is_arm:
+                # torso/head/neck: the limb moves; arm-arm and leg-leg: both; arm-leg: only the arm
+                out[mine.name].append(row)
+    return {k: np.array(sorted(set(v)), dtype=np.int64) for k, v in out.items()}
+
+
+class _Posture:
+    """One frame being corrected: q, its poses and the distances of the rows of interest."""
+
+    def __init__(self, evaluator: PairEvaluator, q: np.ndarray):
+        self.ev = evaluator
+        self.model = evaluator.model
+        self.q = q.copy()
+
+    def distances(self, rows):
+        poses = volume_poses(self.model, self.q)
+        return self.ev.evaluate(poses, rows)
+
+    def sense(self, row: int, dof: int, step: float) -> float:
+        """+1 if increasing q[dof] increases the distance of pair ``row``, else -1."""
+        base = self.distances([row])[0][0]
+        self.q[dof] += step
+        moved = self.distances([row])[0][0]
+        self.q[dof] -= step
+        return 1.0 if moved >= base else -1.0
+
+
+def _collision_point(model, row, limb, p1, p2):
+    a, _ = model.pair_names[row]
+    return p1 if a in (limb.upper, limb.lower) else p2
+
+
+def _segment_hit(model, row, limb) -> str:
+    a, b = model.pair_names[row]
+    return limb.lower if limb.lower in (a, b) else limb.upper
+
+
+def _correct_limb(post: _Posture, limb: Limb, rows: np.ndarray, cfg: DanceConfig, repeat: bool) -> None:
+    """Eqs (13)-(15) for one limb of one posture (repeated until clear when ``repeat``)."""
+    model = post.model
+    up = model.dof_index(limb.upper_dof)
+    low = model.dof_index(limb.lower_dof)
+    lower_bound, upper_bound = model.lower, model.upper
+    for _ in range(cfg.max_iterations if repeat else 1):
+        d, p1, p2, _ = post.distances(rows)
+        worst = int(np.argmin(d))
+        if d[worst] > 0:
+            return
+        row = int(rows[worst])
+        landmarks = _landmark(model, post.q, limb.joint)
+        p_c = _collision_point(model, row, limb, p1[worst], p2[worst])
+        length = _param(model, limb.upper_length if _segment_hit(model, row, limb) == limb.upper else limb.lower_length)
+        delta = avoidance_angle(d[worst], lever_ratio(p_c, landmarks, length), cfg.theta_col)
+        post.q[up] = np.clip(post.q[up] + post.sense(row, up, cfg.fd_step) * delta, lower_bound[up], upper_bound[up])
+        # Eq (15): the lower segment alone, if it still collides.
+        lower_rows = np.array([r for r in rows if limb.lower in model.pair_names[r]], dtype=np.int64)
+        if len(lower_rows):
+            d2, q1, q2, _ = post.distances(lower_rows)
+            k = int(np.argmin(d2))
+            if d2[k] <= 0:
+                row2 = int(lower_rows[k])
+                p_c = _collision_point(model, row2, limb, q1[k], q2[k])
+                delta = avoidance_angle(d2[k], lever_ratio(p_c, landmarks, _param(model, limb.lower_length)),
+                                        cfg.theta_col)
+                post.q[low] = np.clip(post.q[low] + post.sense(row2, low, cfg.fd_step) * delta, lower_bound[low],
+                                      upper_bound[low])
+
+
+def _landmark(model, q, name):
+    from .humanoid.kinematics import landmark_positions
+
+    return landmark_positions(model, q, [name])[0]
+
+
+def _join_limb(post: _Posture, limb: Limb, rows, d_ik, p1, p2, cfg: DanceConfig, blended: bool) -> None:
+    """Eq (16) (or our blend) on the abduction, from the IK posture's distances."""
+    model = post.model
+    band = (d_ik > 0) & (d_ik < cfg.threshold_m)
+    if not np.any(band):
+        return
+    k = int(np.argmin(np.where(band, d_ik, np.inf)))
+    row = int(rows[k])
+    up = model.dof_index(limb.upper_dof)
+    if blended:
+        p_c = _collision_point(model, row, limb, p1[k], p2[k])
+        length = _param(model, limb.upper_length if _segment_hit(model, row, limb) == limb.upper else limb.lower_length)
+        at_contact = avoidance_angle(0.0, lever_ratio(p_c, _landmark(model, post.q, limb.joint), length), cfg.theta_col)
+        delta = float(blended_joining_angle(d_ik[k], at_contact, cfg.threshold_m))
+    else:
+        delta = float(joining_angle(d_ik[k], cfg.theta_col, cfg.threshold_m, cfg.factor))
+    if delta > 0:
+        post.q[up] = np.clip(post.q[up] + post.sense(row, up, cfg.fd_step) * delta, model.lower[up], model.upper[up])
+
+
+def correct_trajectory(model, q_ik: np.ndarray, variant: str, collision_model: str = "exact",
+                       config: DanceConfig = DanceConfig(), progress=None) -> np.ndarray:
+    """Apply a variant's avoidance to every frame.
+
+    Parameters
+    ----------
+    model : Humanoid
+    q_ik : array, shape (T, n_dof)
+        Joint angles from the IK (the desired motion).
+    variant : str
+        One of :data:`VARIANTS`.
+    collision_model : str
+        ``"exact"`` or ``"paper"``: which distance the law reacts to.
+    config : DanceConfig
+    progress : callable, optional
+        Called with the number of frames done since the last call.
+
+    Returns
+    -------
+    q : array, shape (T, n_dof)
+    """
+    if variant not in VARIANTS:
+        raise ValueError(f"variant: expected one of {', '.join(VARIANTS)}, got {variant!r}")
+    q_ik = np.asarray(q_ik, dtype=np.float64)
+    if variant == "none":
+        return q_ik.copy()
+    ev = PairEvaluator(model, collision_model)
+    moving = _moving_rows(model)
+    join = variant in ("avoid+join", "ours")
+    # One batched pass over the whole clip finds the frames that need any work.
+    d_all, p1_all, p2_all, _ = ev.evaluate(volume_poses(model, q_ik))
+    active = np.nonzero((d_all < config.threshold_m).any(axis=1) if join else (d_all <= 0).any(axis=1))[0]
+    q_out = q_ik.copy()
+    done = 0
+    for t in active:
+        post = _Posture(ev, q_ik[t])
+        for limb in LIMBS:
+            rows = moving[limb.name]
+            if join:
+                _join_limb(post, limb, rows, d_all[t, rows], p1_all[t, rows], p2_all[t, rows], config,
+                           blended=variant == "ours")
+            if (d_all[t, rows] <= 0).any() or variant == "ours":
+                _correct_limb(post, limb, rows, config, repeat=variant == "ours")
+        q_out[t] = post.q
+        if progress is not None:
+            progress(1)
+            done += 1
+    if progress is not None:
+        progress(len(q_ik) - done)
+    return q_out
+
+
+def dance_metrics(model, q: np.ndarray, q_ik: np.ndarray, fps: float, wrist_targets: np.ndarray,
+                  evaluator: PairEvaluator | None = None) -> tuple[dict, np.ndarray]:
+    """Metrics of one corrected trajectory, measured with the exact model.
+
+    Parameters
+    ----------
+    model : Humanoid
+    q, q_ik : array, shape (T, n_dof)
+        Corrected and desired joint angles.
+    fps : float
+    wrist_targets : array, shape (T, 2, 3)
+        Mocap wrist targets (left, right) in the humanoid's frame.
+
+    Returns
+    -------
+    metrics : dict
+        ``max_penetration_m``, ``frames_in_collision``, ``penetration_integral_m_s``,
+        ``jerk_rms_rad_s3``, ``jerk_max_rad_s3``, ``max_joint_step_rad``, ``tracking_rms_rad``,
+        ``wrist_error_rms_m``.
+    distances : array, shape (T, P)
+        Exact distances (with the structural allowance) of every collision pair.
+    """
+    from .humanoid.kinematics import landmark_positions
+
+    ev = evaluator or PairEvaluator(model, "exact")
+    d = ev.evaluate(volume_poses(model, q), exact=True)[0]
+    dt = 1.0 / fps
+    penetration = np.maximum(-d, 0.0)
+    jerk = np.diff(q, n=3, axis=0) / dt**3
+    wrists = landmark_positions(model, q, ["left_wrist", "right_wrist"])
+    metrics = {
+        "max_penetration_m": float(penetration.max()) if penetration.size else 0.0,
+        "frames_in_collision": int((d < 0).any(axis=1).sum()),
+        "penetration_integral_m_s": float(penetration.sum() * dt),
+        "jerk_rms_rad_s3": float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
+        "jerk_max_rad_s3": float(np.abs(jerk).max()) if jerk.size else 0.0,
+        "max_joint_step_rad": float(np.abs(np.diff(q, axis=0)).max()) if len(q) > 1 else 0.0,
+        "tracking_rms_rad": float(np.sqrt(np.mean((q - q_ik) ** 2))),
+        "wrist_error_rms_m": float(np.sqrt(np.mean(np.sum((wrists - wrist_targets) ** 2, axis=-1)))),
+    }
+    return metrics, d
+
+
+def timed_correction(model, q_ik, variant, collision_model, config, progress=None):
+    """:func:`correct_trajectory` and its wall time in seconds."""
+    t0 = time.perf_counter()
+    q = correct_trajectory(model, q_ik, variant, collision_model, config, progress)
+    return q, time.perf_counter() - t0
