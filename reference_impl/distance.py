@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._kernels.pairs import batch_signed_distance
+from ._kernels.segments import capsule_capsule_batch, sphere_capsule_batch, sphere_sphere_batch
 from .result import DistanceResult
 from .shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 
@@ -77,6 +78,14 @@ def _broadcast_pair(A: Shape, B: Shape) -> tuple[Shape, Shape, bool]:
     return A.as_batch(n), B.as_batch(n), batched
 
 
+def _round(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Segment end points and radius of a sphere (zero-length segment) or capsule, no copies."""
+    arrays = shape.arrays()
+    if isinstance(shape, Sphere):
+        return arrays["center"], arrays["center"], arrays["radius"]
+    return arrays["a"], arrays["b"], arrays["radius"]
+
+
 def signed_distance(A: Shape, B: Shape) -> DistanceResult:
     """Exact signed distance between two shapes or two equal-size batches.
 
@@ -97,9 +106,49 @@ def signed_distance(A: Shape, B: Shape) -> DistanceResult:
     pa = np.empty((n, 3))
     pb = np.empty((n, 3))
     normal = np.empty((n, 3))
-    pA = [np.ascontiguousarray(x) for x in pack(A)]
-    pB = [np.ascontiguousarray(x) for x in pack(B)]
-    batch_signed_distance(*pA, *pB, dist, pa, pb, normal)
+    if isinstance(A, Sphere) and isinstance(B, Sphere):
+        a, b = A.arrays(), B.arrays()
+        sphere_sphere_batch(a["center"], a["radius"], b["center"], b["radius"], dist, pa, pb, normal)
+    elif isinstance(A, Sphere) and isinstance(B, Capsule):
+        a, b = A.arrays(), B.arrays()
+        sphere_capsule_batch(a["center"], a["radius"], b["a"], b["b"], b["radius"], False, dist, pa, pb, normal)
+    elif isinstance(A, Capsule) and isinstance(B, Sphere):
+        a, b = A.arrays(), B.arrays()
+        sphere_capsule_batch(b["center"], b["radius"], a["a"], a["b"], a["radius"], True, dist, pb, pa, normal)
+    elif isinstance(A, Capsule) and isinstance(B, Capsule):
+        capsule_capsule_batch(*_round(A), *_round(B), dist, pa, pb, normal)
+    else:
+        pA = [np.ascontiguousarray(x) for x in pack(A)]
+        pB = [np.ascontiguousarray(x) for x in pack(B)]
+        batch_signed_distance(*pA, *pB, dist, pa, pb, normal)
     if batched:
         return DistanceResult(dist, pa, pb, normal)
     return DistanceResult(float(dist[0]), pa[0], pb[0], normal[0])
+
+
+def signed_distance_packed(packed_a, packed_b):
+    """Exact signed distance of pre-packed batches (see :func:`pack`), skipping shape validation.
+
+    For callers that build many small batches from trusted geometry (the dance runner evaluates
+    a posture's pairs thousands of times); everything else should use :func:`signed_distance`.
+
+    Parameters
+    ----------
+    packed_a, packed_b : tuple of arrays
+        ``(center (N, 3), ball_radius (N,), has_ellipsoid (N,), rotation (N, 3, 3), semi_axes (N, 3),
+        half_vector (N, 3))`` as returned by :func:`pack`.
+
+    Returns
+    -------
+    DistanceResult
+        Arrays of shape (N,) and (N, 3).
+    """
+    n = len(packed_a[0])
+    dist = np.empty(n)
+    pa = np.empty((n, 3))
+    pb = np.empty((n, 3))
+    normal = np.empty((n, 3))
+    pA = [np.ascontiguousarray(x) for x in packed_a]
+    pB = [np.ascontiguousarray(x) for x in packed_b]
+    batch_signed_distance(*pA, *pB, dist, pa, pb, normal)
+    return DistanceResult(dist, pa, pb, normal)

@@ -167,6 +167,43 @@ def _cmd_hunt(args) -> int:
     return 0
 
 
+def _add_dance(sub):
+    from .dance import VARIANTS
+
+    p = sub.add_parser(
+        "dance",
+        help="replay a mocap clip on the humanoid with and without the paper's avoidance",
+        description="Retarget a clip onto the Table II humanoid, correct every frame with each variant "
+        f"({', '.join(VARIANTS)}), and write per-frame time series (joint angles, exact pair distances) and "
+        "metrics.json (penetration, jerk, tracking) under OUT/<clip>/<model>/. The CMU credit is kept in "
+        "every output.",
+    )
+    p.add_argument("--clip", required=True, help="shipped clip name (e.g. cmu_94_01_indian_dance) or a BVH path")
+    p.add_argument("--model", choices=("exact", "paper"), default="exact",
+                   help="collision model the avoidance reacts to (metrics always use the exact one)")
+    p.add_argument("--variants", nargs="+", default=list(VARIANTS), metavar="VARIANT",
+                   help=f"some of {', '.join(VARIANTS)} (default: all)")
+    p.add_argument("--theta-col-deg", type=float, default=2.0, help="collision-avoidance angle (default: %(default)s)")
+    p.add_argument("--out", default="reports/dance", help="output folder (default: %(default)s)")
+    p.set_defaults(func=_cmd_dance)
+
+
+def _cmd_dance(args) -> int:
+    import numpy as np
+
+    from .dance import DanceConfig
+    from .dance_run import run_dance
+
+    metrics = run_dance(args.clip, args.model, args.variants, args.out,
+                        DanceConfig(theta_col=float(np.deg2rad(args.theta_col_deg))))
+    for name, row in metrics["variants"].items():
+        print(f"{name:11s} max penetration {row['max_penetration_m'] * 100:6.2f} cm  frames in collision "
+              f"{row['frames_in_collision']:5d}  jerk rms {row['jerk_rms_rad_s3']:10.4g} rad/s^3  "
+              f"{row['runtime_s']:.1f} s")
+    print(f"wrote {Path(args.out) / metrics['clip'] / args.model / 'metrics.json'}\n{metrics['credit']}")
+    return 0
+
+
 def _cmd_backends(args) -> int:
     from .backends import available_backends
 
@@ -186,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     _add_accuracy(sub)
     _add_hunt(sub)
+    _add_dance(sub)
     p = sub.add_parser("backends", help="list the backends and whether their libraries are installed")
     p.set_defaults(func=_cmd_backends)
     return parser

@@ -38,7 +38,6 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-import reference_impl as ri
 from reference_impl.avoidance import (
     PAPER_FACTOR,
     PAPER_THRESHOLD_M,
@@ -48,7 +47,7 @@ from reference_impl.avoidance import (
     lever_ratio,
 )
 
-from .humanoid.volumes import pair_batches, volume_poses
+from .humanoid.volumes import volume_poses
 
 __all__ = ["VARIANTS", "DanceConfig", "PairEvaluator", "correct_trajectory", "dance_metrics", "LIMBS"]
 
@@ -96,15 +95,19 @@ class DanceConfig:
         f of eq (16) (paper: 2.5).
     max_iterations : int
         Repetitions of the correction in the ``ours`` variant.
-    fd_step : float
-        Finite-difference step (radians) that reads off the sense of a correction.
+    max_step : float
+        Largest single correction (radians) in the ``ours`` variant; the paper's law has none, and
+        ``1 / d_S`` grows without bound for a contact near the joint.
+    min_lever : float
+        Floor of d_S in the ``ours`` variant (the paper's law divides by it).
     """
 
     theta_col: float = float(np.deg2rad(2.0))
     threshold_m: float = PAPER_THRESHOLD_M
     factor: float = PAPER_FACTOR
     max_iterations: int = 8
-    fd_step: float = 1e-4
+    max_step: float = float(np.deg2rad(5.0))
+    min_lever: float = 0.25
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -117,11 +120,12 @@ def _param(model, name: str) -> float:
 
 @dataclass
 class PairEvaluator:
-    """Signed distances of selected collision pairs of one posture, with a chosen model.
+    """Signed distances of selected collision pairs, with a chosen model.
 
     ``collision_model`` is ``"exact"`` or ``"paper"``; pairs the paper does not define (two elliptic
     volumes) fall back to the exact distance. Distances include the structural allowance of the
-    upper arm-upper torso pairs (see the module docstring).
+    upper arm-upper torso pairs (see the module docstring). Volumes are packed straight from the
+    posed model into kernel arrays: the geometry is trusted, so per-call shape validation is skipped.
     """
 
     model: object
@@ -134,9 +138,27 @@ class PairEvaluator:
         names = self.model.pair_names
         allow = _param(self.model, "arm_radius") - _param(self.model, "glenohumeral_gap")
         self.allowance = np.array(
-            [max(allow, 0.0) if {"upper_torso"} & set(p) and any(n.endswith("upper_arm") for n in p) else 0.0
+            [max(allow, 0.0) if "upper_torso" in p and any(n.endswith("upper_arm") for n in p) else 0.0
              for p in names])
-        self._function = ri.signed_distance if self.collision_model == "exact" else ri.paper.signed_distance
+        kinds = [v.kind for v in self.model.volumes]
+        self._elliptic = np.array([k in ("ellipsoid", "elliptical_capsule") for k in kinds])
+        self._is_capsule = np.array([k == "capsule" for k in kinds])
+        self._ones = np.ones((len(kinds), 3))
+        pairs = self.model.pairs
+        ea, eb = self._elliptic[pairs[:, 0]], self._elliptic[pairs[:, 1]]
+        self._paper_round = ~ea & ~eb
+        self._paper_mixed = ea ^ eb
+
+    def _pack(self, poses):
+        """Kernel arrays (..., V, ...) of every volume: centre, ball radius, ellipsoid flag, R, D, half-vector."""
+        axis = poses.rotation[..., :, 2]
+        half = np.where((self._elliptic | self._is_capsule)[:, None], poses.half_length[:, None] * axis, 0.0)
+        radius = np.where(self._elliptic, 0.0, np.nan_to_num(poses.radius))
+        semi = np.where(self._elliptic[:, None], poses.semi_axes, self._ones)
+        lead = poses.center.shape[:-2]
+        return (poses.center, np.broadcast_to(radius, lead + radius.shape),
+                np.broadcast_to(self._elliptic, lead + self._elliptic.shape), poses.rotation,
+                np.broadcast_to(semi, lead + semi.shape), half)
 
     def evaluate(self, poses, rows=None, exact: bool = False):
         """Distances of ``rows`` of ``model.pairs`` (default all) for the posture(s) in ``poses``.
@@ -149,30 +171,62 @@ class PairEvaluator:
             Witness points on the pair's first and second volume.
         n_first_to_second : array, shape (..., R, 3)
         """
+        from reference_impl.distance import signed_distance_packed
+
         rows = np.arange(len(self.model.pairs)) if rows is None else np.asarray(rows, dtype=np.int64)
+        packed = self._pack(poses)
         lead = poses.center.shape[:-2]
-        d = np.empty(lead + (len(rows),))
-        p1 = np.empty(lead + (len(rows), 3))
-        p2 = np.empty_like(p1)
-        n12 = np.empty_like(p1)
-        position = {int(r): i for i, r in enumerate(rows)}
-        function = ri.signed_distance if exact else self._function
-        for batch in pair_batches(self.model, poses, self.model.pairs[rows]):
-            kinds = batch.kinds
-            use = function if (function is ri.signed_distance or ri.paper.supports(*kinds)) else ri.signed_distance
-            res = use(batch.shape_a, batch.shape_b)
-            cols = np.array([position[int(rows[k])] for k in batch.pair_index])
-            first = self.model.pairs[rows[batch.pair_index], 0]
-            swap = first != batch.volume_a  # the batch put the pair's second volume on side A
-            dist = batch.unflatten(np.atleast_1d(res.distance))
-            pa = batch.unflatten(np.reshape(res.point_a, (-1, 3)))
-            pb = batch.unflatten(np.reshape(res.point_b, (-1, 3)))
-            nn = batch.unflatten(np.reshape(res.normal, (-1, 3)))
-            d[..., cols] = dist
-            p1[..., cols, :] = np.where(swap[:, None], pb, pa)
-            p2[..., cols, :] = np.where(swap[:, None], pa, pb)
-            n12[..., cols, :] = np.where(swap[:, None], -nn, nn)
-        return d + self.allowance[rows], p1, p2, n12
+        first, second = self.model.pairs[rows, 0], self.model.pairs[rows, 1]
+        axis = len(lead)
+        flat = lambda arrays, idx: [np.take(a, idx, axis=axis).reshape((-1,) + a.shape[axis + 1:])  # noqa: E731
+                                    for a in arrays]
+        res = signed_distance_packed(flat(packed, first), flat(packed, second))
+        d, p1, p2, n12 = res.distance, res.point_a, res.point_b, res.normal
+        if self.collision_model == "paper" and not exact:
+            d, p1, p2, n12 = self._paper(poses, rows, d, p1, p2, n12, lead)
+        shape = lead + (len(rows),)
+        return (d.reshape(shape) + self.allowance[rows], p1.reshape(shape + (3,)), p2.reshape(shape + (3,)),
+                n12.reshape(shape + (3,)))
+
+    def _paper(self, poses, rows, d, p1, p2, n12, lead):
+        """Replace the exact numbers by the paper's where the paper defines the pair."""
+        from reference_impl._kernels.paper_kernels import paper_capsule_batch, paper_ec_capsule_batch
+
+        reps = int(np.prod(lead)) if lead else 1
+        tile = lambda mask: np.tile(mask, reps)  # noqa: E731
+        first, second = self.model.pairs[rows, 0], self.model.pairs[rows, 1]
+        a, b = poses.a, poses.b
+        radius = np.nan_to_num(poses.radius)
+        pick = lambda arr, idx: arr[..., idx, :].reshape(-1, 3)  # noqa: E731
+        pick1 = lambda arr, idx: np.broadcast_to(arr, lead + arr.shape)[..., idx].reshape(-1)  # noqa: E731
+        d, p1, p2, n12 = d.copy(), p1.copy(), p2.copy(), n12.copy()
+        round_rows = tile(self._paper_round[rows])
+        if round_rows.any():
+            sub = self._paper_round[rows]
+            f, g = first[sub], second[sub]
+            out = [np.empty(int(round_rows.sum()))] + [np.empty((int(round_rows.sum()), 3)) for _ in range(3)]
+            paper_capsule_batch(pick(a, f), pick(b, f), pick1(radius, f), pick(a, g), pick(b, g), pick1(radius, g), *out)
+            d[round_rows], p1[round_rows], p2[round_rows], n12[round_rows] = out
+        mixed_rows = tile(self._paper_mixed[rows])
+        if mixed_rows.any():
+            sub = self._paper_mixed[rows]
+            f, g = first[sub], second[sub]
+            flip = self._elliptic[g]  # the elliptic volume goes first in the kernel
+            ell = np.where(flip, g, f)
+            rnd = np.where(flip, f, g)
+            m = int(mixed_rows.sum())
+            out = [np.empty(m)] + [np.empty((m, 3)) for _ in range(3)]
+            rot = poses.rotation[..., ell, :, :].reshape(-1, 3, 3)
+            paper_ec_capsule_batch(pick(poses.center, ell), np.ascontiguousarray(rot),
+                                   np.ascontiguousarray(np.broadcast_to(poses.semi_axes[ell], lead + (len(ell), 3)).reshape(-1, 3)),
+                                   pick1(poses.half_length, ell), pick(a, rnd), pick(b, rnd), pick1(radius, rnd), *out)
+            dd, pe, pr, ne = out
+            flip_all = tile(flip)
+            d[mixed_rows] = dd
+            p1[mixed_rows] = np.where(flip_all[:, None], pr, pe)
+            p2[mixed_rows] = np.where(flip_all[:, None], pe, pr)
+            n12[mixed_rows] = np.where(flip_all[:, None], -ne, ne)
+        return d, p1, p2, n12
 
 
 def _limb_of(volume: str):
@@ -197,29 +251,38 @@ def _moving_rows(model) -> dict[str, np.ndarray]:
 
 
 class _Posture:
-    """One frame being corrected: q, its poses and the distances of the rows of interest."""
+    """One frame being corrected: q, and the distances of the pairs of interest."""
 
     def __init__(self, evaluator: PairEvaluator, q: np.ndarray):
         self.ev = evaluator
         self.model = evaluator.model
         self.q = q.copy()
+        self._joint_of_dof = {j.dof: (k, j.child) for k, j in enumerate(self.model.joints) if j.dof >= 0}
 
     def distances(self, rows):
-        poses = volume_poses(self.model, self.q)
-        return self.ev.evaluate(poses, rows)
+        return self.ev.evaluate(volume_poses(self.model, self.q), rows)
 
-    def sense(self, row: int, dof: int, step: float) -> float:
-        """+1 if increasing q[dof] increases the distance of pair ``row``, else -1."""
-        base = self.distances([row])[0][0]
-        self.q[dof] += step
-        moved = self.distances([row])[0][0]
-        self.q[dof] -= step
-        return 1.0 if moved >= base else -1.0
+    def sense(self, row: int, dof: int, p_c: np.ndarray, away: np.ndarray) -> float:
+        """+1 if increasing q[dof] moves the collision point ``p_c`` along ``away``, else -1.
+
+        ``d(p_c)/d(q) = axis x (p_c - joint)``; ``away`` is the unit normal pointing from the other
+        volume towards the limb, along which the distance grows.
+        """
+        from .humanoid.kinematics import forward_kinematics
+
+        k, child = self._joint_of_dof[dof]
+        frames = forward_kinematics(self.model, self.q)
+        joint = frames.positions[self.model.body_index(child)]
+        velocity = np.cross(frames.joint_axes[k], p_c - joint)
+        return 1.0 if float(velocity @ away) >= 0.0 else -1.0
 
 
-def _collision_point(model, row, limb, p1, p2):
+def _contact(model, row, limb, p1, p2, n12):
+    """Collision point on the limb and the unit direction (from the other volume) that frees it."""
     a, _ = model.pair_names[row]
-    return p1 if a in (limb.upper, limb.lower) else p2
+    if a in (limb.upper, limb.lower):
+        return p1, -n12
+    return p2, n12
 
 
 def _segment_hit(model, row, limb) -> str:
@@ -234,27 +297,27 @@ def _correct_limb(post: _Posture, limb: Limb, rows: np.ndarray, cfg: DanceConfig
     low = model.dof_index(limb.lower_dof)
     lower_bound, upper_bound = model.lower, model.upper
     for _ in range(cfg.max_iterations if repeat else 1):
-        d, p1, p2, _ = post.distances(rows)
+        d, p1, p2, n12 = post.distances(rows)
         worst = int(np.argmin(d))
         if d[worst] > 0:
             return
         row = int(rows[worst])
         landmarks = _landmark(model, post.q, limb.joint)
-        p_c = _collision_point(model, row, limb, p1[worst], p2[worst])
+        p_c, away = _contact(model, row, limb, p1[worst], p2[worst], n12[worst])
         length = _param(model, limb.upper_length if _segment_hit(model, row, limb) == limb.upper else limb.lower_length)
-        delta = avoidance_angle(d[worst], lever_ratio(p_c, landmarks, length), cfg.theta_col)
-        post.q[up] = np.clip(post.q[up] + post.sense(row, up, cfg.fd_step) * delta, lower_bound[up], upper_bound[up])
+        delta = _step(avoidance_angle(d[worst], _lever(p_c, landmarks, length, cfg, repeat), cfg.theta_col), cfg, repeat)
+        post.q[up] = np.clip(post.q[up] + post.sense(row, up, p_c, away) * delta, lower_bound[up], upper_bound[up])
         # Eq (15): the lower segment alone, if it still collides.
         lower_rows = np.array([r for r in rows if limb.lower in model.pair_names[r]], dtype=np.int64)
         if len(lower_rows):
-            d2, q1, q2, _ = post.distances(lower_rows)
+            d2, q1, q2, m12 = post.distances(lower_rows)
             k = int(np.argmin(d2))
             if d2[k] <= 0:
                 row2 = int(lower_rows[k])
-                p_c = _collision_point(model, row2, limb, q1[k], q2[k])
-                delta = avoidance_angle(d2[k], lever_ratio(p_c, landmarks, _param(model, limb.lower_length)),
-                                        cfg.theta_col)
-                post.q[low] = np.clip(post.q[low] + post.sense(row2, low, cfg.fd_step) * delta, lower_bound[low],
+                p_c, away = _contact(model, row2, limb, q1[k], q2[k], m12[k])
+                lever = _lever(p_c, landmarks, _param(model, limb.lower_length), cfg, repeat)
+                delta = _step(avoidance_angle(d2[k], lever, cfg.theta_col), cfg, repeat)
+                post.q[low] = np.clip(post.q[low] + post.sense(row2, low, p_c, away) * delta, lower_bound[low],
                                       upper_bound[low])
 
 
@@ -264,7 +327,18 @@ def _landmark(model, q, name):
     return landmark_positions(model, q, [name])[0]
 
 
-def _join_limb(post: _Posture, limb: Limb, rows, d_ik, p1, p2, cfg: DanceConfig, blended: bool) -> None:
+def _lever(p_c, joint, length, cfg: DanceConfig, ours: bool) -> float:
+    """Eq (14); our variant floors it so a contact next to the joint cannot demand a huge angle."""
+    d_s = float(lever_ratio(p_c, joint, length))
+    return max(d_s, cfg.min_lever) if ours else d_s
+
+
+def _step(delta: float, cfg: DanceConfig, repeat: bool) -> float:
+    """Our variant bounds each repeated step; the paper's law is applied as written."""
+    return min(delta, cfg.max_step) if repeat else delta
+
+
+def _join_limb(post: _Posture, limb: Limb, rows, d_ik, p1, p2, n12, cfg: DanceConfig, blended: bool) -> None:
     """Eq (16) (or our blend) on the abduction, from the IK posture's distances."""
     model = post.model
     band = (d_ik > 0) & (d_ik < cfg.threshold_m)
@@ -273,15 +347,16 @@ def _join_limb(post: _Posture, limb: Limb, rows, d_ik, p1, p2, cfg: DanceConfig,
     k = int(np.argmin(np.where(band, d_ik, np.inf)))
     row = int(rows[k])
     up = model.dof_index(limb.upper_dof)
+    p_c, away = _contact(model, row, limb, p1[k], p2[k], n12[k])
     if blended:
-        p_c = _collision_point(model, row, limb, p1[k], p2[k])
         length = _param(model, limb.upper_length if _segment_hit(model, row, limb) == limb.upper else limb.lower_length)
-        at_contact = avoidance_angle(0.0, lever_ratio(p_c, _landmark(model, post.q, limb.joint), length), cfg.theta_col)
+        at_contact = avoidance_angle(0.0, _lever(p_c, _landmark(model, post.q, limb.joint), length, cfg, True),
+                                     cfg.theta_col)
         delta = float(blended_joining_angle(d_ik[k], at_contact, cfg.threshold_m))
     else:
         delta = float(joining_angle(d_ik[k], cfg.theta_col, cfg.threshold_m, cfg.factor))
     if delta > 0:
-        post.q[up] = np.clip(post.q[up] + post.sense(row, up, cfg.fd_step) * delta, model.lower[up], model.upper[up])
+        post.q[up] = np.clip(post.q[up] + post.sense(row, up, p_c, away) * delta, model.lower[up], model.upper[up])
 
 
 def correct_trajectory(model, q_ik: np.ndarray, variant: str, collision_model: str = "exact",
@@ -314,7 +389,7 @@ def correct_trajectory(model, q_ik: np.ndarray, variant: str, collision_model: s
     moving = _moving_rows(model)
     join = variant in ("avoid+join", "ours")
     # One batched pass over the whole clip finds the frames that need any work.
-    d_all, p1_all, p2_all, _ = ev.evaluate(volume_poses(model, q_ik))
+    d_all, p1_all, p2_all, n_all = ev.evaluate(volume_poses(model, q_ik))
     active = np.nonzero((d_all < config.threshold_m).any(axis=1) if join else (d_all <= 0).any(axis=1))[0]
     q_out = q_ik.copy()
     done = 0
@@ -323,8 +398,8 @@ def correct_trajectory(model, q_ik: np.ndarray, variant: str, collision_model: s
         for limb in LIMBS:
             rows = moving[limb.name]
             if join:
-                _join_limb(post, limb, rows, d_all[t, rows], p1_all[t, rows], p2_all[t, rows], config,
-                           blended=variant == "ours")
+                _join_limb(post, limb, rows, d_all[t, rows], p1_all[t, rows], p2_all[t, rows], n_all[t, rows],
+                           config, blended=variant == "ours")
             if (d_all[t, rows] <= 0).any() or variant == "ours":
                 _correct_limb(post, limb, rows, config, repeat=variant == "ours")
         q_out[t] = post.q

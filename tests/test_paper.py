@@ -85,3 +85,16 @@ def test_undefined_pairs_raise():
         ri.paper.signed_distance(E, TORSO)
     assert not ri.paper.supports("ellipsoid", "elliptical_capsule")
     assert ri.paper.supports("capsule", "elliptical_capsule")
+
+
+def test_capsule_witnesses_match_exact_for_every_candidate_kind():
+    """Common normal, end point against axis (both ways) and end point to end point."""
+    rng = np.random.default_rng(9)
+    n = 400
+    A = ri.Capsule(rng.normal(size=(n, 3)) * 0.2, rng.normal(size=(n, 3)) * 0.2, 0.03)
+    B = ri.Capsule(rng.normal(size=(n, 3)) * 0.2, rng.normal(size=(n, 3)) * 0.2, 0.05)
+    paper, exact = ri.paper.signed_distance(A, B), ri.signed_distance(A, B)
+    np.testing.assert_allclose(paper.point_b - paper.point_a, paper.distance[:, None] * paper.normal, rtol=0,
+                               atol=1e-12)
+    separated = exact.distance > 1e-6
+    np.testing.assert_allclose(paper.normal[separated], exact.normal[separated], rtol=0, atol=1e-9)

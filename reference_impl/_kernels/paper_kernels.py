@@ -73,12 +73,12 @@ def paper_capsule_capsule(p0, p1, rp, q0, q1, rq, pa, pb, normal):
             d = norm3(p - tmp)
             if d < best:
                 best = d
-                if which < 2:
-                    cb[:] = p
-                    ca[:] = tmp
-                else:
+                if which < 2:  # an end point of P against Q's axis
                     ca[:] = p
                     cb[:] = tmp
+                else:  # an end point of Q against P's axis
+                    cb[:] = p
+                    ca[:] = tmp
     for pe in (p0, p1):
         for qe in (q0, q1):
             d = norm3(pe - qe)
