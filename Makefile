@@ -30,7 +30,7 @@ lint: setup ## Lint with ruff
 	$(BIN)/ruff check reference_impl scabench tests
 
 report: setup ## Run the default suite and write reports/latest/
-	$(BIN)/scabench run --out reports
+	$(BIN)/scabench run --out reports --name latest --resume
 
 bench: setup ## Run the pytest-benchmark benchmarks and write JSON to .benchmarks/
 	$(BIN)/python -m pytest -q tests/benchmarks --benchmark-enable --benchmark-json=.benchmarks/latest.json

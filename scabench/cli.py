@@ -204,6 +204,35 @@ def _cmd_dance(args) -> int:
     return 0
 
 
+def _add_run(sub):
+    p = sub.add_parser(
+        "run",
+        help="run the default suite and write a report (what `make report` runs)",
+        description="Accuracy of every backend on the embedded case families, the hunter with a small budget "
+        "per backend, the dance on every shipped clip x variant x collision model, and a performance summary; "
+        "writes OUT/NAME/ with report.md, report.html (self-contained), figures/, the raw tables and "
+        "manifest.json. Work is stored per unit: an interrupted run continues with --resume.",
+    )
+    p.add_argument("--out", default="reports", help="parent folder of the report (default: %(default)s)")
+    p.add_argument("--name", default="latest", help="report name (default: %(default)s)")
+    p.add_argument("--quick", action="store_true", help="a small smoke-test version of the suite")
+    p.add_argument("--seed", type=int, default=0, help="seed of the hunter and the performance batches")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run of the same name")
+    p.add_argument("--force", action="store_true", help="replace an existing report of the same name")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=_cmd_run)
+
+
+def _cmd_run(args) -> int:
+    from .report import run_suite
+
+    out = run_suite(args.out, args.name, quick=args.quick, seed=args.seed, resume=args.resume, force=args.force,
+                    workers=args.workers, progress=not args.no_progress, argv=["scabench"] + sys.argv[1:])
+    print(f"wrote {out / 'report.md'} and {out / 'report.html'}")
+    return 0
+
+
 def _cmd_backends(args) -> int:
     from .backends import available_backends
 
@@ -224,6 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_accuracy(sub)
     _add_hunt(sub)
     _add_dance(sub)
+    _add_run(sub)
     p = sub.add_parser("backends", help="list the backends and whether their libraries are installed")
     p.set_defaults(func=_cmd_backends)
     return parser

@@ -257,3 +257,27 @@ class CoalMeshBackend(_CoalBase):
                     "a triangle soup with no inside", "contained", d, self.name)
         normal = None if not self.hull else result.normal
         return self._finish(A, B, d, result.getNearestPoint1(), result.getNearestPoint2(), normal)
+
+
+def time_raw_distance(pairs, repeats: int = 1) -> float:
+    """Seconds per raw ``coal.distance`` call on ``pairs`` of primitives (the peer figure of the
+    performance summary: geometry and transforms built beforehand, a fresh result per call).
+
+    Parameters
+    ----------
+    pairs : list of (Shape, Shape)
+        Single shapes that coal has primitives for.
+    """
+    import time
+
+    prepared = []
+    for A, B in pairs:
+        ga, fa = _primitive(A)
+        gb, fb = _primitive(B)
+        prepared.append((ga, _transform(fa), gb, _transform(fb)))
+    request = coal.DistanceRequest()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        for ga, ta, gb, tb in prepared:
+            coal.distance(ga, ta, gb, tb, request, coal.DistanceResult())
+    return (time.perf_counter() - t0) / (repeats * max(len(prepared), 1))

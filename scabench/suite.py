@@ -1,0 +1,163 @@
+"""The default suite behind ``scabench run`` / ``make report``: accuracy, hunter, dance, performance.
+
+Everything is split into work units (:mod:`scabench.units`) stored under ``<report>/units/``, so a
+killed run resumes with ``--resume`` and recomputes nothing it finished. The report itself
+(:mod:`scabench.report`) is assembled from the stored units at the end.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import reference_impl as ri
+
+__all__ = ["REPORT_BACKENDS", "HUNT_BACKENDS", "HUNT_PAIRS", "hunt_unit", "perf_unit", "plan_units", "SuiteOptions"]
+
+#: Backends of the report's accuracy section (every peer, three tessellation levels of the hulls).
+REPORT_BACKENDS = (
+    "reference", "paper", "fcl", "fcl-unsigned", "coal", "mujoco",
+    "coal-hull@coarse", "coal-hull@medium", "coal-hull@fine", "coal-mesh@medium",
+    "fcl-hull@medium", "fcl-mesh@medium",
+)
+QUICK_BACKENDS = ("reference", "paper", "fcl", "coal", "coal-hull@medium")
+HUNT_BACKENDS = ("fcl", "coal", "mujoco", "paper")
+HUNT_PAIRS = (("capsule", "capsule"), ("capsule", "ellipsoid"), ("capsule", "elliptical_capsule"),
+              ("ellipsoid", "ellipsoid"))
+DANCE_MODELS = ("exact", "paper")
+
+
+class SuiteOptions:
+    """What a run covers.
+
+    Parameters
+    ----------
+    quick : bool
+        A small version for smoke tests (a few cases, one short clip, two variants).
+    seed : int
+    """
+
+    def __init__(self, quick: bool = False, seed: int = 0):
+        self.quick = quick
+        self.seed = seed
+        self.backends = QUICK_BACKENDS if quick else REPORT_BACKENDS
+        self.per_category = 2 if quick else None
+        self.hunt_budget = 8 if quick else 40
+        self.hunt_backends = ("fcl", "paper") if quick else HUNT_BACKENDS
+        self.hunt_pairs = (("capsule", "capsule"), ("capsule", "elliptical_capsule")) if quick else HUNT_PAIRS
+        self.perf_pairs = 2_000 if quick else 20_000
+
+    def as_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self).items()}
+
+
+def hunt_unit(backend: str, kind_a: str, kind_b: str, budget: int, seed: int, found_dir: str) -> pd.DataFrame:
+    """One hunt as a one-row table (minimal counterexample saved under ``found_dir``)."""
+    from .hunt import hunt_pair
+
+    result = hunt_pair(backend, (kind_a, kind_b), budget=budget, seed=seed, save=True, found_dir=found_dir)
+    row = result.row()
+    row["saved_to"] = Path(row["saved_to"]).name if row["saved_to"] not in ("", "unsupported") else row["saved_to"]
+    return pd.DataFrame([row])
+
+
+def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
+    """Per-pair time of the batch kernels and of coal's per-call distance, in one process.
+
+    Returns one row per pair type: ``kernel_ns_per_pair``, ``paper_ns_per_pair`` (where defined),
+    ``coal_ns_per_pair`` (coal primitives; None where coal has no primitive) and their ratio.
+    """
+    from .backends import get_backend
+    from .strategies import SIZE_MAX
+
+    rng = np.random.default_rng(seed)
+    coal = get_backend("coal")
+    rows = []
+    for kind_a, kind_b in ri.PAIR_KINDS:
+        n = pairs // 10 if "ellipsoid" in kind_a or "elliptical" in kind_a else pairs
+        A = _random_batch(kind_a, n, rng, SIZE_MAX)
+        B = _random_batch(kind_b, n, rng, SIZE_MAX)
+        ri.signed_distance(A[:2], B[:2])
+        t0 = time.perf_counter()
+        ri.signed_distance(A, B)
+        kernel = (time.perf_counter() - t0) / n * 1e9
+        paper = None
+        if ri.paper.supports(kind_a, kind_b):
+            ri.paper.signed_distance(A[:2], B[:2])
+            t0 = time.perf_counter()
+            ri.paper.signed_distance(A, B)
+            paper = (time.perf_counter() - t0) / n * 1e9
+        peer = None
+        if coal.supports(kind_a, kind_b):
+            from .backends.coal_backend import time_raw_distance
+
+            peer = time_raw_distance([(A[i], B[i]) for i in range(min(1000, n))]) * 1e9
+        rows.append({"pair": f"{kind_a}-{kind_b}", "pairs": n, "kernel_ns_per_pair": kernel,
+                     "paper_ns_per_pair": paper, "coal_ns_per_pair": peer,
+                     "coal_over_kernel": None if peer is None else peer / kernel})
+    return pd.DataFrame(rows)
+
+
+def _random_batch(kind, n, rng, size_max):
+    from .cases import quaternion_to_matrix
+
+    c = rng.normal(size=(n, 3)) * 0.3
+    half = size_max / 2
+
+    def rot():
+        q = rng.normal(size=(n, 4))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        return np.stack([quaternion_to_matrix(x) for x in q])
+
+    if kind == "sphere":
+        return ri.Sphere(c, rng.uniform(0.01, half, n))
+    if kind == "capsule":
+        d = rng.normal(size=(n, 3)) * 0.1
+        return ri.Capsule(c - d, c + d, rng.uniform(0.01, 0.1, n))
+    if kind == "ellipsoid":
+        return ri.Ellipsoid(c, rot(), rng.uniform(0.02, 0.2, (n, 3)))
+    return ri.EllipticalCapsule(c, rot(), rng.uniform(0.02, 0.2, (n, 3)), rng.uniform(0, 0.2, n))
+
+
+def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list) -> dict[str, list]:
+    """The units of every section of the suite."""
+    from .accuracy import accuracy_units
+    from .backends import BackendUnavailable, get_backend
+    from .dance import VARIANTS
+    from .dance_run import clip_label, dance_unit
+    from .units import Unit
+
+    backends = []
+    for name in options.backends:
+        try:
+            get_backend(name)
+            backends.append(name)
+        except BackendUnavailable as exc:
+            skipped.append({"section": "accuracy", "what": name, "why": exc.reason})
+    plan = {"accuracy": [], "hunt": [], "dance": [], "perf": []}
+    for fam in families:
+        n = fam.per_category if options.per_category is None else options.per_category
+        plan["accuracy"] += accuracy_units([fam], backends, n, None)
+    for name in options.hunt_backends:
+        if name not in backends:
+            continue
+        impl = get_backend(name)
+        for a, b in options.hunt_pairs:
+            if impl.supports(a, b):
+                plan["hunt"].append(Unit("hunt", f"{name}__{a}-{b}", hunt_unit,
+                                         {"backend": name, "kind_a": a, "kind_b": b, "budget": options.hunt_budget,
+                                          "seed": options.seed, "found_dir": str(out / "found")}))
+    variants = ("none", "avoid") if options.quick else VARIANTS
+    models = ("exact",) if options.quick else DANCE_MODELS
+    for clip in clips:
+        for model in models:
+            for v in variants:
+                label = clip_label(clip)
+                plan["dance"].append(Unit("dance", f"{label}__{model}__{v}", dance_unit, {
+                    "clip": clip, "collision_model": model, "variant": v,
+                    "series_path": str(out / "dance" / label / model / f"series_{v.replace('+', '_')}.csv.gz")}))
+    plan["perf"].append(Unit("perf", "kernels", perf_unit, {"pairs": options.perf_pairs, "seed": options.seed}))
+    return plan
