@@ -4,15 +4,60 @@ A capsule is a segment swept by a ball, so capsule-capsule, sphere-capsule and s
 distances are ``dist(segment, segment) - r1 - r2`` exactly, penetration included. The segment-segment
 closest points follow Ericson, *Real-Time Collision Detection*, section 5.1.9, including its branch
 for (near-)parallel segments, where the witness is not unique and any pair of closest points is
-returned. Everything here is allocation-free scalar code compiled by numba.
+returned. Everything here is allocation-free scalar code compiled by numba; the batch loops read
+their inputs straight from the caller's arrays (a sphere is passed as a zero-length segment with
+both end points at its centre).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from .vec import clamp, dot3
+from .vec import clamp
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _unit_clamp(x):
+    return min(max(x, 0.0), 1.0)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def segment_params(d1x, d1y, d1z, d2x, d2y, d2z, rx, ry, rz):
+    """Parameters ``(s, t)`` in [0, 1] of the closest points ``p1 + s d1`` and ``p2 + t d2``.
+
+    ``d1 = q1 - p1``, ``d2 = q2 - p2``, ``r = p1 - p2`` (Ericson 5.1.9 with the parallel branch).
+    Written with selects instead of branches (the branches of Ericson's version are data-dependent
+    and mispredict); every case gives the same parameters as the branching original: the
+    unconstrained ``s`` (0 for parallel segments), ``t`` for that ``s`` clamped, and ``s``
+    recomputed for the clamped ``t`` when ``t`` was clamped; zero-length segments reduce to
+    point-segment or point-point.
+    """
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    tiny = 1e-30 * max(max(a, e), 1e-300)
+    a_ok = a > tiny
+    e_ok = e > tiny
+    inv_a = 1.0 / (a if a_ok else 1.0)
+    inv_e = 1.0 / (e if e_ok else 1.0)
+    denom = a * e - b * b
+    # Parallel (denom ~ 0): any s works; Ericson picks s = 0 and lets t follow.
+    skew = denom > 1e-14 * a * e
+    s = _unit_clamp((b * f - c * e) / (denom if skew else 1.0))
+    s = s if skew else 0.0
+    tnom = b * s + f
+    t = _unit_clamp(tnom * inv_e)
+    s_again = _unit_clamp((b * t - c) * inv_a)
+    s = s if (tnom >= 0.0 and tnom <= e) else s_again
+    # Zero-length segments: point-segment (or point-point).
+    s = s if e_ok else _unit_clamp(-c * inv_a)
+    t = t if e_ok else 0.0
+    t = t if a_ok else _unit_clamp(f * inv_e)
+    s = s if a_ok else 0.0
+    return s, t
 
 
 @njit(cache=True)
@@ -31,69 +76,93 @@ def closest_segment_segment(p1, q1, p2, q2, out1, out2):
     dist : float
         Euclidean distance between the two points.
     """
-    d1 = q1 - p1
-    d2 = q2 - p2
-    r = p1 - p2
-    a = dot3(d1, d1)
-    e = dot3(d2, d2)
-    f = dot3(d2, r)
-    scale = max(a, e, 1e-300)
-    tiny = 1e-30 * scale
-    if a <= tiny and e <= tiny:
-        s = 0.0
-        t = 0.0
-    elif a <= tiny:
-        s = 0.0
-        t = clamp(f / e, 0.0, 1.0)
-    else:
-        c = dot3(d1, r)
-        if e <= tiny:
-            t = 0.0
-            s = clamp(-c / a, 0.0, 1.0)
-        else:
-            b = dot3(d1, d2)
-            denom = a * e - b * b
-            # Parallel (denom ~ 0): any s works; Ericson picks s = 0 and lets t follow.
-            if denom > 1e-14 * a * e:
-                s = clamp((b * f - c * e) / denom, 0.0, 1.0)
-            else:
-                s = 0.0
-            tnom = b * s + f
-            if tnom < 0.0:
-                t = 0.0
-                s = clamp(-c / a, 0.0, 1.0)
-            elif tnom > e:
-                t = 1.0
-                s = clamp((b - c) / a, 0.0, 1.0)
-            else:
-                t = tnom / e
+    s, t = segment_params(q1[0] - p1[0], q1[1] - p1[1], q1[2] - p1[2], q2[0] - p2[0], q2[1] - p2[1],
+                          q2[2] - p2[2], p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2])
     for i in range(3):
-        out1[i] = p1[i] + s * d1[i]
-        out2[i] = p2[i] + t * d2[i]
+        out1[i] = p1[i] + s * (q1[i] - p1[i])
+        out2[i] = p2[i] + t * (q2[i] - p2[i])
     dx = out2[0] - out1[0]
     dy = out2[1] - out1[1]
     dz = out2[2] - out1[2]
     return np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
+@njit(cache=True, inline="always")
+def perpendicular_unit(vx, vy, vz):
+    """A unit vector perpendicular to ``v`` (``(1, 0, 0)`` if ``v`` is zero)."""
+    ax = abs(vx)
+    ay = abs(vy)
+    az = abs(vz)
+    if ax <= ay and ax <= az:
+        ox, oy, oz = 0.0, -vz, vy
+    elif ay <= az:
+        ox, oy, oz = -vz, 0.0, vx
+    else:
+        ox, oy, oz = -vy, vx, 0.0
+    n = np.sqrt(ox * ox + oy * oy + oz * oz)
+    if n == 0.0:
+        return 1.0, 0.0, 0.0
+    return ox / n, oy / n, oz / n
+
+
 @njit(cache=True)
 def any_perpendicular(v, out):
     """A unit vector perpendicular to ``v`` (any unit vector if ``v`` is zero)."""
-    ax = abs(v[0])
-    ay = abs(v[1])
-    az = abs(v[2])
-    if ax <= ay and ax <= az:
-        out[0], out[1], out[2] = 0.0, -v[2], v[1]
-    elif ay <= az:
-        out[0], out[1], out[2] = -v[2], 0.0, v[0]
+    out[0], out[1], out[2] = perpendicular_unit(v[0], v[1], v[2])
+
+
+#: Closest points nearer than this (relative to the shapes' size) carry no usable direction.
+CONTACT_RELATIVE = 1e-10
+
+
+@njit(cache=True, inline="always")
+def _contact_normal(cx, cy, cz, dist, d1x, d1y, d1z, d2x, d2y, d2z, scale):
+    """Unit normal from the first closest point to the second (``c`` = their difference).
+
+    When the axes (nearly) touch, ``c`` is rounding noise and the separating translation is taken
+    perpendicular to both axes (to the longer one if they are parallel or one is a point), oriented
+    along ``c`` where ``c`` is not zero.
+    """
+    if dist > CONTACT_RELATIVE * scale:
+        return cx / dist, cy / dist, cz / dist
+    nx = d1y * d2z - d1z * d2y
+    ny = d1z * d2x - d1x * d2z
+    nz = d1x * d2y - d1y * d2x
+    nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+    l1 = d1x * d1x + d1y * d1y + d1z * d1z
+    l2 = d2x * d2x + d2y * d2y + d2z * d2z
+    if nn > 1e-12 * np.sqrt(l1 * l2) and nn > 0.0:
+        nx, ny, nz = nx / nn, ny / nn, nz / nn
+    elif l1 >= l2:
+        nx, ny, nz = perpendicular_unit(d1x, d1y, d1z)
     else:
-        out[0], out[1], out[2] = -v[1], v[0], 0.0
-    n = np.sqrt(dot3(out, out))
-    if n == 0.0:
-        out[0], out[1], out[2] = 1.0, 0.0, 0.0
-    else:
-        for i in range(3):
-            out[i] /= n
+        nx, ny, nz = perpendicular_unit(d2x, d2y, d2z)
+    if nx * cx + ny * cy + nz * cz < 0.0:
+        return -nx, -ny, -nz
+    return nx, ny, nz
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def capsule_pair(p1x, p1y, p1z, q1x, q1y, q1z, r1, p2x, p2y, p2z, q2x, q2y, q2z, r2):
+    """Capsule-capsule signed distance on scalars (no arrays cross the call, so no refcounting).
+
+    Returns
+    -------
+    tuple
+        ``(distance, nx, ny, nz, pax, pay, paz, pbx, pby, pbz)``: the unit normal from the first
+        capsule to the second and the witness points on each surface.
+    """
+    d1x, d1y, d1z = q1x - p1x, q1y - p1y, q1z - p1z
+    d2x, d2y, d2z = q2x - p2x, q2y - p2y, q2z - p2z
+    s, t = segment_params(d1x, d1y, d1z, d2x, d2y, d2z, p1x - p2x, p1y - p2y, p1z - p2z)
+    c1x, c1y, c1z = p1x + s * d1x, p1y + s * d1y, p1z + s * d1z
+    c2x, c2y, c2z = p2x + t * d2x, p2y + t * d2y, p2z + t * d2z
+    cx, cy, cz = c2x - c1x, c2y - c1y, c2z - c1z
+    dist = np.sqrt(cx * cx + cy * cy + cz * cz)
+    scale = np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z) + np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z) + r1 + r2
+    nx, ny, nz = _contact_normal(cx, cy, cz, dist, d1x, d1y, d1z, d2x, d2y, d2z, scale)
+    return (dist - r1 - r2, nx, ny, nz, c1x + r1 * nx, c1y + r1 * ny, c1z + r1 * nz,
+            c2x - r2 * nx, c2y - r2 * ny, c2z - r2 * nz)
 
 
 @njit(cache=True)
@@ -115,29 +184,100 @@ def capsule_capsule(a1, b1, r1, a2, b2, r2, pa, pb, normal):
     -------
     distance : float
     """
-    c1 = np.empty(3)
-    c2 = np.empty(3)
-    dist = closest_segment_segment(a1, b1, a2, b2, c1, c2)
+    d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = capsule_pair(
+        a1[0], a1[1], a1[2], b1[0], b1[1], b1[2], r1, a2[0], a2[1], a2[2], b2[0], b2[1], b2[2], r2)
+    normal[0], normal[1], normal[2] = nx, ny, nz
+    pa[0], pa[1], pa[2] = pax, pay, paz
+    pb[0], pb[1], pb[2] = pbx, pby, pbz
+    return d
+
+
+@njit(cache=True, error_model="numpy")
+def capsule_capsule_batch(a1, b1, r1, a2, b2, r2, dist, pa, pb, normal):
+    """:func:`capsule_capsule` over N rows (arrays with leading N; a sphere has ``a = b``)."""
+    for i in range(dist.shape[0]):
+        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = capsule_pair(
+            a1[i, 0], a1[i, 1], a1[i, 2], b1[i, 0], b1[i, 1], b1[i, 2], r1[i],
+            a2[i, 0], a2[i, 1], a2[i, 2], b2[i, 0], b2[i, 1], b2[i, 2], r2[i])
+        dist[i] = d
+        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+        pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
+        pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def capsule_capsule_batch_parallel(a1, b1, r1, a2, b2, r2, dist, pa, pb, normal):
+    """:func:`capsule_capsule_batch` over all cores (``prange``)."""
+    for i in prange(dist.shape[0]):
+        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = capsule_pair(
+            a1[i, 0], a1[i, 1], a1[i, 2], b1[i, 0], b1[i, 1], b1[i, 2], r1[i],
+            a2[i, 0], a2[i, 1], a2[i, 2], b2[i, 0], b2[i, 1], b2[i, 2], r2[i])
+        dist[i] = d
+        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+        pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
+        pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def point_capsule_pair(cx, cy, cz, r1, p2x, p2y, p2z, q2x, q2y, q2z, r2):
+    """Sphere (centre ``c``, radius ``r1``) against capsule ``p2``-``q2``: ``(distance, nx, ny, nz,
+    pbx, pby, pbz)`` with the normal from the sphere to the capsule and the capsule's witness point."""
+    d2x, d2y, d2z = q2x - p2x, q2y - p2y, q2z - p2z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * (cx - p2x) + d2y * (cy - p2y) + d2z * (cz - p2z)
+    e_ok = e > 0.0
+    t = _unit_clamp(f / (e if e_ok else 1.0))
+    t = t if e_ok else 0.0
+    c2x, c2y, c2z = p2x + t * d2x, p2y + t * d2y, p2z + t * d2z
+    vx, vy, vz = c2x - cx, c2y - cy, c2z - cz
+    dist = np.sqrt(vx * vx + vy * vy + vz * vz)
+    scale = np.sqrt(e) + r1 + r2
+    nx, ny, nz = _contact_normal(vx, vy, vz, dist, 0.0, 0.0, 0.0, d2x, d2y, d2z, scale)
+    return dist - r1 - r2, nx, ny, nz, c2x - r2 * nx, c2y - r2 * ny, c2z - r2 * nz
+
+
+@njit(cache=True, error_model="numpy")
+def sphere_capsule_batch(c1, r1, a2, b2, r2, flip, dist, p_sphere, p_capsule, normal):
+    """Sphere against capsule over N rows; ``flip``: the capsule is A (normal from capsule to sphere)."""
+    sg = -1.0 if flip else 1.0
+    for i in range(dist.shape[0]):
+        d, nx, ny, nz, pbx, pby, pbz = point_capsule_pair(
+            c1[i, 0], c1[i, 1], c1[i, 2], r1[i], a2[i, 0], a2[i, 1], a2[i, 2], b2[i, 0], b2[i, 1], b2[i, 2], r2[i])
+        dist[i] = d
+        normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
+        p_sphere[i, 0] = c1[i, 0] + r1[i] * nx
+        p_sphere[i, 1] = c1[i, 1] + r1[i] * ny
+        p_sphere[i, 2] = c1[i, 2] + r1[i] * nz
+        p_capsule[i, 0], p_capsule[i, 1], p_capsule[i, 2] = pbx, pby, pbz
+
+
+@njit(cache=True, inline="always")
+def sphere_pair(c1x, c1y, c1z, r1, c2x, c2y, c2z, r2):
+    """Sphere-sphere on scalars: ``(distance, nx, ny, nz)``; the normal is (1, 0, 0) for equal centres."""
+    cx, cy, cz = c2x - c1x, c2y - c1y, c2z - c1z
+    dist = np.sqrt(cx * cx + cy * cy + cz * cz)
     if dist > 1e-300:
-        for i in range(3):
-            normal[i] = (c2[i] - c1[i]) / dist
-    else:
-        # Axes touch: the separating translation is perpendicular to both axes.
-        d1 = b1 - a1
-        d2 = b2 - a2
-        n = np.empty(3)
-        n[0] = d1[1] * d2[2] - d1[2] * d2[1]
-        n[1] = d1[2] * d2[0] - d1[0] * d2[2]
-        n[2] = d1[0] * d2[1] - d1[1] * d2[0]
-        nn = np.sqrt(dot3(n, n))
-        if nn > 1e-12 * np.sqrt(dot3(d1, d1) * dot3(d2, d2)) and nn > 0.0:
-            for i in range(3):
-                normal[i] = n[i] / nn
-        elif dot3(d1, d1) >= dot3(d2, d2):
-            any_perpendicular(d1, normal)
-        else:
-            any_perpendicular(d2, normal)
-    for i in range(3):
-        pa[i] = c1[i] + r1 * normal[i]
-        pb[i] = c2[i] - r2 * normal[i]
-    return dist - r1 - r2
+        return dist - r1 - r2, cx / dist, cy / dist, cz / dist
+    return dist - r1 - r2, 1.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def sphere_sphere_batch(c1, r1, c2, r2, dist, pa, pb, normal):
+    """Sphere-sphere signed distance over N rows: ``|c2 - c1| - r1 - r2``."""
+    for i in range(dist.shape[0]):
+        d, nx, ny, nz = sphere_pair(c1[i, 0], c1[i, 1], c1[i, 2], r1[i], c2[i, 0], c2[i, 1], c2[i, 2], r2[i])
+        dist[i] = d
+        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+        pa[i, 0], pa[i, 1], pa[i, 2] = c1[i, 0] + r1[i] * nx, c1[i, 1] + r1[i] * ny, c1[i, 2] + r1[i] * nz
+        pb[i, 0], pb[i, 1], pb[i, 2] = c2[i, 0] - r2[i] * nx, c2[i, 1] - r2[i] * ny, c2[i, 2] - r2[i] * nz
+
+
+@njit(cache=True, parallel=True)
+def sphere_sphere_batch_parallel(c1, r1, c2, r2, dist, pa, pb, normal):
+    """:func:`sphere_sphere_batch` over all cores (``prange``)."""
+    for i in prange(dist.shape[0]):
+        d, nx, ny, nz = sphere_pair(c1[i, 0], c1[i, 1], c1[i, 2], r1[i], c2[i, 0], c2[i, 1], c2[i, 2], r2[i])
+        dist[i] = d
+        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+        pa[i, 0], pa[i, 1], pa[i, 2] = c1[i, 0] + r1[i] * nx, c1[i, 1] + r1[i] * ny, c1[i, 2] + r1[i] * nz
+        pb[i, 0], pb[i, 1], pb[i, 2] = c2[i, 0] - r2[i] * nx, c2[i, 1] - r2[i] * ny, c2[i, 2] - r2[i] * nz

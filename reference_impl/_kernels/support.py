@@ -337,14 +337,17 @@ def riemannian_newton(u0, w, L, ne, u_out):
             x2 = -g2 / scale
         step = 1.0
         improved = False
+        newton = h11 > 0.0 and det > 1e-14 * (h11 * h11 + h22 * h22)
         for _ls in range(40):
             cand = u + step * (x1 * e1 + x2 * e2)
             cand /= norm3(cand)
             cv = _region_value(cand, w, L, ne)
-            if cv <= val:
+            # A full Newton step is accepted within rounding of the value: near the optimum the value
+            # no longer resolves the direction (error^2), but the Newton step still does.
+            if cv <= val or (newton and step == 1.0 and cv <= val + 4e-16 * scale):
                 u = cand
-                improved = cv < val
-                val = cv
+                improved = cv < val or step == 1.0
+                val = min(val, cv)
                 break
             step *= 0.5
         if not improved and step < 1e-12:
@@ -386,6 +389,42 @@ def _golden_refine(lo, hi, e1, e2, c, r, L, ne, S, k):
 
 
 @njit(cache=True)
+def _circle_newton(theta, lo, hi, e1, e2, c, r, L, ne, S, k, j):
+    """Newton steps on ``H`` along the kink circle of segment ``j`` (golden section only resolves the
+    angle to ~sqrt(eps); the witness points need it to the last bits)."""
+    g = np.empty(3)
+    H = np.empty((3, 3))
+    w = np.empty(3)
+    scale = norm3(c) + 1e-300
+    for _ in range(8):
+        u = np.cos(theta) * e1 + np.sin(theta) * e2
+        du = -np.sin(theta) * e1 + np.cos(theta) * e2
+        for i in range(3):
+            w[i] = c[i]
+        for o in range(k):
+            if o != j:
+                sg = 1.0 if dot3(S[o], u) >= 0.0 else -1.0
+                w += sg * S[o]
+        _region_grad_hess(u, w, L, ne, g, H)
+        f1 = dot3(g, du)
+        f2 = dot3(du, H @ du) - dot3(g, u)
+        if not (f2 > 0.0):
+            break
+        nxt = theta - f1 / f2
+        if nxt < lo or nxt > hi:
+            break
+        v_old = _circle_value(theta, e1, e2, c, r, L, ne, S, k)
+        v_new = _circle_value(nxt, e1, e2, c, r, L, ne, S, k)
+        if v_new > v_old + 4e-16 * (scale + abs(v_old)):
+            break
+        if abs(nxt - theta) < 1e-16:
+            theta = nxt
+            break
+        theta = nxt
+    return theta
+
+
+@njit(cache=True)
 def _circle_search(c, r, L, ne, S, k, j, best, ubest):
     e1 = np.empty(3)
     e2 = np.empty(3)
@@ -407,6 +446,7 @@ def _circle_search(c, r, L, ne, S, k, j, best, ubest):
             # Kinks sit at samples (theta = 0 and pi when k == 2): refine each side separately.
             for lo, hi in (((i - 1) * step, i * step), (i * step, (i + 1) * step)):
                 th = _golden_refine(lo, hi, e1, e2, c, r, L, ne, S, k)
+                th = _circle_newton(th, lo, hi, e1, e2, c, r, L, ne, S, k, j)
                 u = np.cos(th) * e1 + np.sin(th) * e2
                 best = _consider(u, c, r, L, ne, S, k, best, ubest)
     return best

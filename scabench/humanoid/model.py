@@ -10,6 +10,8 @@ expressions. :func:`load_humanoid` validates all of it and raises ``ValueError("
 
 from __future__ import annotations
 
+import functools
+
 import ast
 import math
 import operator
@@ -207,11 +209,11 @@ class Humanoid:
         except ValueError:
             raise KeyError(f"{self.source}: no volume {name!r}; volumes: {', '.join(names)}") from None
 
-    @property
+    @functools.cached_property
     def volume_names(self) -> tuple:
         return tuple(v.name for v in self.volumes)
 
-    @property
+    @functools.cached_property
     def pair_names(self) -> tuple:
         """Collision pairs as ``(volume_a, volume_b)`` names, in :attr:`pairs` order."""
         return tuple((self.volumes[i].name, self.volumes[j].name) for i, j in self.pairs)

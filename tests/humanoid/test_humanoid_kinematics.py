@@ -35,11 +35,11 @@ ZERO_POSE = {
     "waist": [0, 0, 0.05],
     "chest": [0, 0, 0.56],
     "head": [0, 0, 0.68],
-    "left_shoulder": [0, 0.19, 0.56],
-    "left_elbow": [0, 0.19, 0.31],
-    "left_wrist": [0, 0.19, 0.06],
-    "right_shoulder": [0, -0.19, 0.56],
-    "right_wrist": [0, -0.19, 0.06],
+    "left_shoulder": [0, 0.23, 0.56],
+    "left_elbow": [0, 0.23, 0.31],
+    "left_wrist": [0, 0.23, 0.06],
+    "right_shoulder": [0, -0.23, 0.56],
+    "right_wrist": [0, -0.23, 0.06],
     "left_hip": [0, 0.10, 0],
     "left_knee": [0, 0.10, -0.43],
     "left_ankle": [0, 0.10, -0.81],
@@ -55,22 +55,22 @@ def test_zero_posture(model):
 
 # (joint angles in degrees, landmark, expected position): worked out by hand from the model file.
 HAND_POSES = [
-    ({"left_shoulder_abduction": 90}, "left_wrist", [0, 0.19 + 0.50, 0.56]),  # arm straight out sideways
-    ({"right_shoulder_abduction": 90}, "right_wrist", [0, -0.69, 0.56]),
-    ({"left_shoulder_abduction": 180}, "left_wrist", [0, 0.19, 1.06]),  # straight up
-    ({"left_shoulder_flexion": 90}, "left_elbow", [0.25, 0.19, 0.56]),  # arm forward
-    ({"left_shoulder_flexion": -45}, "left_elbow", [-0.25 * np.sqrt(0.5), 0.19, 0.56 - 0.25 * np.sqrt(0.5)]),
-    ({"left_elbow": 90}, "left_wrist", [0.25, 0.19, 0.31]),  # forearm forward
-    ({"left_elbow": 90, "left_shoulder_rotation": 90}, "left_wrist", [0, 0.19 - 0.25, 0.31]),  # internal: across the belly
-    ({"right_elbow": 90, "right_shoulder_rotation": 90}, "right_wrist", [0, -0.19 + 0.25, 0.31]),
-    ({"left_shoulder_abduction": 90, "left_shoulder_flexion": 90}, "left_elbow", [0.25, 0.19, 0.56]),  # chart singularity
+    ({"left_shoulder_abduction": 90}, "left_wrist", [0, 0.23 + 0.50, 0.56]),  # arm straight out sideways
+    ({"right_shoulder_abduction": 90}, "right_wrist", [0, -0.73, 0.56]),
+    ({"left_shoulder_abduction": 180}, "left_wrist", [0, 0.23, 1.06]),  # straight up
+    ({"left_shoulder_flexion": 90}, "left_elbow", [0.25, 0.23, 0.56]),  # arm forward
+    ({"left_shoulder_flexion": -45}, "left_elbow", [-0.25 * np.sqrt(0.5), 0.23, 0.56 - 0.25 * np.sqrt(0.5)]),
+    ({"left_elbow": 90}, "left_wrist", [0.25, 0.23, 0.31]),  # forearm forward
+    ({"left_elbow": 90, "left_shoulder_rotation": 90}, "left_wrist", [0, 0.23 - 0.25, 0.31]),  # internal: across the belly
+    ({"right_elbow": 90, "right_shoulder_rotation": 90}, "right_wrist", [0, -0.23 + 0.25, 0.31]),
+    ({"left_shoulder_abduction": 90, "left_shoulder_flexion": 90}, "left_elbow", [0.25, 0.23, 0.56]),  # chart singularity
     ({"left_knee": 90}, "left_ankle", [-0.38, 0.10, -0.43]),  # shank backwards
     ({"left_hip_flexion": 90}, "left_ankle", [0.81, 0.10, 0]),  # leg forward
     ({"right_hip_abduction": 30}, "right_knee", [0, -0.10 - 0.43 * 0.5, -0.43 * np.sqrt(0.75)]),
     ({"left_hip_flexion": 90, "left_knee": 90}, "left_ankle", [0.43, 0.10, -0.38]),  # sitting
     ({"waist_flexion": 90}, "chest", [0.51, 0, 0.05]),
-    ({"waist_lateral": 90}, "left_shoulder", [-0.0, 0.51, 0.05 - 0.19]),  # lean left
-    ({"waist_rotation": 90}, "left_shoulder", [-0.19, 0, 0.56]),  # turn left
+    ({"waist_lateral": 90}, "left_shoulder", [-0.0, 0.51, 0.05 - 0.23]),  # lean left
+    ({"waist_rotation": 90}, "left_shoulder", [-0.23, 0, 0.56]),  # turn left
     ({"waist_rotation": 90, "left_shoulder_abduction": 90}, "left_wrist", [-0.69, 0, 0.56]),
 ]
 

@@ -22,8 +22,8 @@ def test_zero_posture_poses(model):
     np.testing.assert_allclose(poses.center[i("shoulder_girdle")], [0, 0, 0.56], atol=1e-12)
     np.testing.assert_allclose(poses.center[i("head")], [0, 0, 0.76], atol=1e-12)
     # Capsule end points are the joints.
-    np.testing.assert_allclose(poses.a[i("left_upper_arm")], [0, 0.19, 0.56], atol=1e-12)
-    np.testing.assert_allclose(poses.b[i("left_upper_arm")], [0, 0.19, 0.31], atol=1e-12)
+    np.testing.assert_allclose(poses.a[i("left_upper_arm")], [0, 0.23, 0.56], atol=1e-12)
+    np.testing.assert_allclose(poses.b[i("left_upper_arm")], [0, 0.23, 0.31], atol=1e-12)
     np.testing.assert_allclose(poses.b[i("right_shank")], [0, -0.10, -0.81], atol=1e-12)
 
 
@@ -72,4 +72,4 @@ def test_shape_batch_rejects_mixed_kinds(model):
     with pytest.raises(ValueError, match="one kind"):
         shape_batch(poses, [poses.index("head"), poses.index("neck")])
     single = shape_batch(poses, [poses.index("left_upper_arm")])
-    np.testing.assert_allclose(single.a[0], [0, 0.19, 0.56])
+    np.testing.assert_allclose(single.a[0], [0, 0.23, 0.56])
