@@ -71,7 +71,7 @@ HAND_POSES = [
     ({"waist_flexion": 90}, "chest", [0.51, 0, 0.05]),
     ({"waist_lateral": 90}, "left_shoulder", [-0.0, 0.51, 0.05 - 0.23]),  # lean left
     ({"waist_rotation": 90}, "left_shoulder", [-0.23, 0, 0.56]),  # turn left
-    ({"waist_rotation": 90, "left_shoulder_abduction": 90}, "left_wrist", [-0.69, 0, 0.56]),
+    ({"waist_rotation": 90, "left_shoulder_abduction": 90}, "left_wrist", [-0.73, 0, 0.56]),
 ]
 
 

@@ -81,8 +81,9 @@ def test_volumes_follow_table_ii(model):
     assert sum(vol.role == "joint" and vol.kind == "sphere" for vol in model.volumes) == 12
 
 
-def test_glenohumeral_joint_is_2cm_from_the_torso_surface(model):
-    """Independent check by dense sampling of the upper-torso elliptical capsule."""
+def test_hanging_upper_arm_is_2cm_from_the_torso_surface(model):
+    """Independent check by dense sampling of the upper-torso elliptical capsule: the joint is one arm
+    radius plus the 2 cm gap from the torso (the reading of Sec. V.A in cases/humanoid.toml)."""
     ut = next(v for v in model.volumes if v.name == "upper_torso")
     shoulder_local = model.joints[[j.name for j in model.joints].index("left_shoulder_abduction")].origin
     # Points of the body: centre + (ellipsoid surface point) + t * axis, t in [-h, h].
@@ -92,7 +93,7 @@ def test_glenohumeral_joint_is_2cm_from_the_torso_surface(model):
     for t in np.linspace(-ut.half_length, ut.half_length, 11):
         pts = ut.center + ell + [0, 0, t]
         best = min(best, np.linalg.norm(pts - shoulder_local, axis=1).min())
-    assert best == pytest.approx(0.02, abs=2e-4)
+    assert best - model.param("arm_radius") == pytest.approx(0.02, abs=2e-4)
 
 
 def test_collision_pairs_follow_table_i(model):
