@@ -9,11 +9,10 @@ is still at least half the worst one found, and that minimal counterexample is s
 
 from __future__ import annotations
 
+import random
 from dataclasses import dataclass
 
 import numpy as np
-import random
-
 from hypothesis import HealthCheck, Phase, find, given, settings, target
 from hypothesis import seed as hypothesis_seed
 from hypothesis.errors import NoSuchExample

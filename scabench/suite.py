@@ -24,9 +24,12 @@ REPORT_BACKENDS = (
     "fcl-hull@medium", "fcl-mesh@medium",
 )
 QUICK_BACKENDS = ("reference", "paper", "fcl", "coal", "coal-hull@medium")
-HUNT_BACKENDS = ("fcl", "coal", "mujoco", "paper")
-HUNT_PAIRS = (("capsule", "capsule"), ("capsule", "ellipsoid"), ("capsule", "elliptical_capsule"),
-              ("ellipsoid", "ellipsoid"))
+#: The report's hunts. Observed on 2026-12-12: hunts of coal and mujoco (and FCL beyond capsule pairs)
+#: ran for over 8 minutes without finishing in the report's process pool, most likely a library call
+#: that never returns on a shrunk, degenerate pair (FCL's signed sphere-sphere does that, see its
+#: adapter). Until queries run under a time limit they are run by hand (`scabench hunt`), not here.
+HUNT_BACKENDS = ("fcl", "paper")
+HUNT_PAIRS = (("capsule", "capsule"), ("capsule", "elliptical_capsule"))
 DANCE_MODELS = ("exact", "paper")
 
 
