@@ -6,14 +6,22 @@ reference and the backend on each, and returns one tidy row per case:
 ``case_id, family, pair, category, backend, version, status, reason, distance, reference_distance,
 error, abs_error, sign_agrees, witness_error, tessellation, hausdorff_a, hausdorff_b, time_s``
 
-``status`` is ``ok``, ``unsupported`` or ``no_signed_distance`` (never a silent number); ``error`` is
-``distance - reference_distance``; ``sign_agrees`` compares signs where the reference is at least
-1e-9 m from zero (touching cases carry no sign); ``time_s`` is the median of repeated per-call
-timings of that query (the harness overhead is the same for every backend).
+``status`` is ``ok``, ``unsupported``, ``no_signed_distance`` (never a silent number) or ``timeout``;
+``error`` is ``distance - reference_distance``; ``sign_agrees`` compares signs where the reference is
+at least 1e-9 m from zero (touching cases carry no sign); ``time_s`` is the median of repeated
+per-call timings of that query (the harness overhead is the same for every backend).
+
+A regression case saved because a query on it never returned (``finding = "timeout"`` or
+``"crash"`` from the hunter, ``hung_after_s`` from the property runner) is replayed in a worker
+process (:class:`scabench.watchdog.RemoteBackend`) with :data:`REPLAY_CALL_TIMEOUT_S`: if the library
+still does not return, the row has status ``timeout`` (or ``crash``), and the unit goes on. Such rows
+carry no time (``time_s`` is NaN: a call through the worker is not comparable). A daemonic process
+(a Dask worker) cannot start that worker: there such cases get status ``not_replayed``.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import time
 from pathlib import Path
 
@@ -25,14 +33,25 @@ import reference_impl as ri
 from .backends import get_backend
 from .backends.base import NoSignedDistance, Unsupported
 from .cases import CaseFamily, load_family
+from .watchdog import QueryFailure, RemoteBackend
 
-__all__ = ["accuracy_unit", "accuracy_units", "summarize", "SIGN_TOLERANCE", "TIMING_COLUMNS"]
+__all__ = ["accuracy_unit", "accuracy_units", "summarize", "SIGN_TOLERANCE", "TIMING_COLUMNS", "REPLAY_CALL_TIMEOUT_S",
+           "is_hang_case"]
 
 #: The sign of a reference distance within this of zero is not judged.
 SIGN_TOLERANCE = 1e-9
 #: Columns that change between runs of the same inputs.
 TIMING_COLUMNS = ("time_s",)
 _REPEATS = 3
+#: Per-call time limit (seconds) when replaying a case on which a query once never returned.
+REPLAY_CALL_TIMEOUT_S = 5.0
+_NOT_REPLAYED = object()
+
+
+def is_hang_case(case) -> bool:
+    """Whether a case was saved because a backend query on it did not return (or crashed)."""
+    extra = case.extra or {}
+    return extra.get("finding") in ("timeout", "crash") or "hung_after_s" in extra
 
 
 def _time_call(func, *args, repeats=_REPEATS):
@@ -58,46 +77,77 @@ def accuracy_unit(family_path: str, backend: str, per_category: int, seed: int |
     cases = family.cases(per_category=per_category, seed=seed)
     impl = get_backend(backend)
     rows = []
-    if cases:  # warm-up: JIT compilation and library initialisation stay out of the timings
-        impl.distance(cases[0].a, cases[0].b)
-    for case in cases:
-        ref = ri.signed_distance(case.a, case.b)
-        outcome, elapsed = _time_call(impl.distance, case.a, case.b)
-        info = impl.pair_info(case.a, case.b) if hasattr(impl, "pair_info") else None
-        info = info or {}
-        row = {
-            "case_id": case.case_id,
-            "family": family.name,
-            "pair": f"{case.pair[0]}-{case.pair[1]}",
-            "category": case.category,
-            "reference_category": _category(ref.distance),
-            "backend": impl.name,
-            "version": impl.version,
-            "reference_distance": ref.distance,
-            "tessellation": info.get("tessellation", ""),
-            "hausdorff_a": info.get("hausdorff_a", np.nan),
-            "hausdorff_b": info.get("hausdorff_b", np.nan),
-            "time_s": elapsed,
-        }
-        if isinstance(outcome, (Unsupported, NoSignedDistance)):
-            row.update(status="unsupported" if isinstance(outcome, Unsupported) else "no_signed_distance",
-                       reason=outcome.reason, distance=np.nan, error=np.nan, abs_error=np.nan,
-                       sign_agrees=np.nan, witness_error=np.nan)
-        else:
-            d = float(outcome.distance)
-            judged = abs(ref.distance) >= SIGN_TOLERANCE
-            row.update(
-                status="ok",
-                reason="",
-                distance=d,
-                error=d - ref.distance,
-                abs_error=abs(d - ref.distance),
-                sign_agrees=(np.sign(d) == np.sign(ref.distance)) if judged else np.nan,
-                witness_error=float(max(np.linalg.norm(np.asarray(outcome.point_a) - ref.point_a),
-                                        np.linalg.norm(np.asarray(outcome.point_b) - ref.point_b))),
-            )
-        rows.append(row)
+    safe = [c for c in cases if not is_hang_case(c)]
+    if safe:  # warm-up: JIT compilation and library initialisation stay out of the timings
+        impl.distance(safe[0].a, safe[0].b)
+    remote = None
+    try:
+        for case in cases:
+            if is_hang_case(case) and multiprocessing.current_process().daemon:
+                rows.append(_row(family, case, impl, _NOT_REPLAYED, np.nan))
+            elif is_hang_case(case):
+                if remote is None:
+                    remote = RemoteBackend(backend, REPLAY_CALL_TIMEOUT_S)
+                rows.append(_row(family, case, impl, *_replay(remote, case)))
+            else:
+                rows.append(_row(family, case, impl, *_time_call(impl.distance, case.a, case.b)))
+    finally:
+        if remote is not None:
+            remote.close()
     return pd.DataFrame(rows, columns=_COLUMNS)
+
+
+def _replay(remote, case):
+    """(outcome, nan) from the worker, or (QueryFailure, nan) if the query still does not return."""
+    try:
+        return remote.distance(case.a, case.b), np.nan
+    except QueryFailure as exc:
+        return exc, np.nan
+
+
+def _row(family, case, impl, outcome, elapsed) -> dict:
+    ref = ri.signed_distance(case.a, case.b)
+    info = impl.pair_info(case.a, case.b) if hasattr(impl, "pair_info") else None
+    info = info or {}
+    row = {
+        "case_id": case.case_id,
+        "family": family.name,
+        "pair": f"{case.pair[0]}-{case.pair[1]}",
+        "category": case.category,
+        "reference_category": _category(ref.distance),
+        "backend": impl.name,
+        "version": impl.version,
+        "reference_distance": ref.distance,
+        "tessellation": info.get("tessellation", ""),
+        "hausdorff_a": info.get("hausdorff_a", np.nan),
+        "hausdorff_b": info.get("hausdorff_b", np.nan),
+        "time_s": elapsed,
+    }
+    if outcome is _NOT_REPLAYED:
+        row.update(status="not_replayed", reason="a query on this case once never returned; a daemonic process "
+                   "(e.g. a Dask worker) cannot replay it in a watched worker", distance=np.nan, error=np.nan,
+                   abs_error=np.nan, sign_agrees=np.nan, witness_error=np.nan)
+    elif isinstance(outcome, QueryFailure):
+        row.update(status=outcome.finding, reason=str(outcome), distance=np.nan, error=np.nan,
+                   abs_error=np.nan, sign_agrees=np.nan, witness_error=np.nan)
+    elif isinstance(outcome, (Unsupported, NoSignedDistance)):
+        row.update(status="unsupported" if isinstance(outcome, Unsupported) else "no_signed_distance",
+                   reason=outcome.reason, distance=np.nan, error=np.nan, abs_error=np.nan,
+                   sign_agrees=np.nan, witness_error=np.nan)
+    else:
+        d = float(outcome.distance)
+        judged = abs(ref.distance) >= SIGN_TOLERANCE
+        row.update(
+            status="ok",
+            reason="",
+            distance=d,
+            error=d - ref.distance,
+            abs_error=abs(d - ref.distance),
+            sign_agrees=(np.sign(d) == np.sign(ref.distance)) if judged else np.nan,
+            witness_error=float(max(np.linalg.norm(np.asarray(outcome.point_a) - ref.point_a),
+                                    np.linalg.norm(np.asarray(outcome.point_b) - ref.point_b))),
+        )
+    return row
 
 
 _COLUMNS = [
@@ -137,7 +187,8 @@ def summarize(rows: pd.DataFrame) -> pd.DataFrame:
     Returns
     -------
     DataFrame
-        One row per (pair, backend, category) with ``n``, ``n_ok``, ``status`` counts,
+        One row per (pair, backend, category) with ``n``, ``n_ok``, ``status`` counts
+        (``n_unsupported``, ``n_no_signed_distance``, ``n_timeout``),
         ``max_abs_error``, ``p99_abs_error``, ``median_abs_error``, ``sign_disagreements``,
         ``sign_disagreement_rate``, ``median_time_s``, ``iqr_time_s``.
     """
@@ -147,6 +198,7 @@ def summarize(rows: pd.DataFrame) -> pd.DataFrame:
         judged = ok["sign_agrees"].dropna().astype(bool)
         errors = ok["abs_error"].to_numpy(float)
         times = g["time_s"].to_numpy(float)
+        times = times[np.isfinite(times)]  # replayed hang cases carry no time
         out.append({
             "pair": pair,
             "backend": backend,
@@ -155,6 +207,7 @@ def summarize(rows: pd.DataFrame) -> pd.DataFrame:
             "n_ok": len(ok),
             "n_unsupported": int((g.status == "unsupported").sum()),
             "n_no_signed_distance": int((g.status == "no_signed_distance").sum()),
+            "n_timeout": int(g.status.isin(["timeout", "crash"]).sum()),
             "max_abs_error": float(errors.max()) if len(errors) else np.nan,
             "p99_abs_error": float(np.percentile(errors, 99)) if len(errors) else np.nan,
             "median_abs_error": float(np.median(errors)) if len(errors) else np.nan,

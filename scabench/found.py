@@ -11,9 +11,9 @@ from pathlib import Path
 
 import tomli_w
 
+from ._toml import read_toml
 from .atomic import atomic_write_text
 from .cases import FOUND_DIR, SCHEMA_VERSION, shape_to_dict
-from ._toml import read_toml
 
 __all__ = ["save_found_case"]
 
