@@ -32,6 +32,11 @@ suite checks it against an independent estimate (dense sampling of the exact sur
 Note ``H`` does not depend on ``h`` (the cylinder band's gap equals the rim's), so it is the
 same for a capsule as for the sphere of its radius.
 
+A band shorter than :attr:`TessellationSettings.merge_band_rel` times the cap's semi-axis ``c``
+(hypothesis draws half-lengths such as 5e-324) would make sliver triangles whose normals underflow
+to NaN: such a band is merged (the mesh of ``h = 0`` is used), its vertices are then within ``h``
+of the exact surface, and ``h`` is added to the recorded Hausdorff error.
+
 trimesh's ``proximity.signed_distance`` is **positive inside**; :meth:`Tessellation.signed_distance`
 returns the suite's convention (negative inside).
 """
@@ -116,6 +121,8 @@ class TessellationSettings:
         Triangles measured exactly per point before the bound check when ``rtree`` is missing.
     bound_chunk_pairs : int
         Point-triangle lower bounds held in memory at once in that case.
+    merge_band_rel : float
+        A cylinder band with ``h < merge_band_rel * c`` is merged (see the module docstring).
     """
 
     cache_size: int = 1024
@@ -127,6 +134,7 @@ class TessellationSettings:
     validation_rtol: float = 1e-2
     candidate_faces: int = 32
     bound_chunk_pairs: int = 4_000_000
+    merge_band_rel: float = 1e-9
 
 
 SETTINGS = TessellationSettings()
@@ -292,10 +300,11 @@ def _hausdorff(semi_axes: np.ndarray, h: float, vertices: np.ndarray, faces: np.
 @functools.lru_cache(maxsize=SETTINGS.cache_size)
 def _local_mesh_cached(a: float, b: float, c: float, h: float, level_name: str) -> LocalMesh:
     level = LEVELS[level_name]
-    vertices, faces = _triangulate(_rings(a, b, c, h, level))
+    band = 0.0 if h < SETTINGS.merge_band_rel * c else h  # a sliver band: merged, its h added to the error
+    vertices, faces = _triangulate(_rings(a, b, c, band, level))
     normals, offsets = _planes(vertices, faces)
     semi = np.array([a, b, c])
-    hd = _hausdorff(semi, h, vertices, faces, normals, offsets, level)
+    hd = _hausdorff(semi, band, vertices, faces, normals, offsets, level) + (h - band)
     for arr in (vertices, faces, normals, offsets):
         arr.setflags(write=False)
     return LocalMesh((a, b, c, h, level_name), vertices, faces, normals, offsets, hd)
