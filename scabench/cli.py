@@ -130,7 +130,22 @@ def _add_hunt(sub):
     p.add_argument("--seed", type=int, default=0, help="hypothesis seed (default: %(default)s)")
     p.add_argument("--found-dir", default=None, help="where counterexamples go (default: cases/found)")
     p.add_argument("--no-save", action="store_true", help="do not write counterexamples")
+    _add_time_limits(p, per_run="--time-limit", per_run_help="wall-clock budget of each pair type's hunt, search "
+                     "and shrink (default: %(default)s s); a hunt stopped by it says so (time_limited)")
     p.set_defaults(func=_cmd_hunt)
+
+
+def _add_time_limits(p, per_run=None, per_run_help=""):
+    from .hunt import DEFAULT_TIME_LIMIT_S
+    from .watchdog import DEFAULT_CALL_TIMEOUT_S
+
+    p.add_argument("--call-timeout", type=float, default=DEFAULT_CALL_TIMEOUT_S, metavar="SECONDS",
+                   help="a backend query still running after this long is abandoned and recorded as a "
+                   "'timeout' finding; queries run in a watched worker process (default: %(default)s)")
+    p.add_argument("--in-process", action="store_true",
+                   help="query the backend in this process: faster, but a query that never returns hangs the run")
+    if per_run:
+        p.add_argument(per_run, type=float, default=DEFAULT_TIME_LIMIT_S, metavar="SECONDS", help=per_run_help)
 
 
 def _parse_pairs(values):
@@ -160,11 +175,81 @@ def _cmd_hunt(args) -> int:
     rows = []
     for pair in tqdm(pairs, desc=f"hunt {backend.name}", unit="pair", file=sys.stderr):
         result = hunt_pair(args.backend, pair, budget=args.budget, seed=args.seed, save=not args.no_save,
-                           found_dir=args.found_dir)
+                           found_dir=args.found_dir, isolate=not args.in_process, call_timeout_s=args.call_timeout,
+                           time_limit_s=args.time_limit)
         rows.append(result.row())
     table = pd.DataFrame(rows)
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     return 0
+
+
+def _wrap(text: str) -> str:
+    import textwrap
+
+    return textwrap.fill(text, width=100)
+
+
+def _add_properties(sub):
+    from .properties import DEFAULT_BUDGET, PROPERTIES
+
+    p = sub.add_parser(
+        "properties",
+        help="check the properties every signed distance satisfies (symmetry, sign, ...) on a backend",
+        description=_wrap(
+            "Property conformance of BACKEND through the backend protocol: for every pair type it supports, a "
+            f"hypothesis search (targeting the violation, then shrinking) checks {', '.join(PROPERTIES)}. Prints a "
+            "table property x pair type (status; how many checked examples violated the property; the largest "
+            "violation and its tolerance; the minimal counterexample) and writes it to OUT/properties.csv and "
+            "properties.json. Each failing property's minimal counterexample is saved under cases/found/, where "
+            "`scabench accuracy` replays it. Exit status 1 if a property fails, errors or hangs."),
+        epilog="examples:\n  scabench properties --backend coal --budget 50\n"
+        "  scabench properties --backend examples.naive_backend:make_backend --pair capsule-ellipsoid\n\n"
+        + _wrap("Tolerances are relative to max(1 m, shape size): 1e-9 (distances) and 1e-6 (directions) for the "
+                "exact backends (reference, paper), 1e-5 and 1e-3 for every other one; --rtol / --witness-rtol "
+                "override them."),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--backend", required=True, help="backend name (e.g. fcl, coal-hull@fine) or package.module:factory")
+    p.add_argument("--pair", nargs="+", metavar="KIND-KIND",
+                   help="pair types, e.g. capsule-ellipsoid (default: all ten; unsupported ones are listed as such)")
+    p.add_argument("--property", nargs="+", dest="properties", metavar="NAME", choices=PROPERTIES,
+                   help=f"some of {', '.join(PROPERTIES)} (default: all)")
+    p.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
+                   help="hypothesis examples per property and pair type (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="hypothesis seed (default: %(default)s)")
+    p.add_argument("--rtol", type=float, default=None, help="relative tolerance of distances")
+    p.add_argument("--witness-rtol", type=float, default=None, help="relative tolerance of directions")
+    p.add_argument("--out", default=None, help="output folder (default: reports/properties/BACKEND)")
+    p.add_argument("--found-dir", default=None, help="where counterexamples go (default: cases/found)")
+    p.add_argument("--no-save", action="store_true", help="do not write counterexamples")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_time_limits(p)
+    p.set_defaults(func=_cmd_properties)
+
+
+def _cmd_properties(args) -> int:
+    from .atomic import atomic_write_csv, atomic_write_json
+    from .properties import conformance_summary, run_properties
+
+    _check_backends([args.backend])
+    table = run_properties(args.backend, budget=args.budget, seed=args.seed,
+                           pairs=[f"{a}-{b}" for a, b in _parse_pairs(args.pair)], found_dir=args.found_dir,
+                           properties=args.properties, rtol=args.rtol, witness_rtol=args.witness_rtol,
+                           save=not args.no_save, isolate=not args.in_process, call_timeout_s=args.call_timeout,
+                           progress=not args.no_progress)
+    safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in args.backend)
+    out = Path(args.out) if args.out else Path("reports") / "properties" / safe
+    atomic_write_csv(out / "properties.csv", table)
+    summary = conformance_summary(table)
+    atomic_write_json(out / "properties.json", {"backend": args.backend, "budget": args.budget, "seed": args.seed,
+                                                "summary": summary, "rows": table.to_dict(orient="records")})
+    shown = table[["property", "pair", "status", "violations", "checked", "max_violation", "tolerance", "component",
+                   "counterexample"]].copy()
+    shown["counterexample"] = shown["counterexample"].map(lambda p: Path(p).name if p else "")
+    print(shown.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print(f"\n{summary['passed']} passed, {summary['failed']} failed, {summary['not_judged']} not judged "
+          f"(unsupported / no data); wrote {out / 'properties.csv'}")
+    return 1 if summary["failed"] else 0
 
 
 def _add_dance(sub):
@@ -252,6 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     _add_accuracy(sub)
     _add_hunt(sub)
+    _add_properties(sub)
     _add_dance(sub)
     _add_run(sub)
     p = sub.add_parser("backends", help="list the backends and whether their libraries are installed")

@@ -8,6 +8,9 @@ level suffix ``@coarse`` / ``@medium`` / ``@fine`` / ``@xfine`` (default ``@medi
 backend's ``name`` always carries it). ``package.module:factory`` loads a user backend: the
 factory is called with the keyword options and must return an object satisfying
 :class:`~.base.Backend`; it is wrapped in :class:`UserBackend`, which validates what it returns.
+A module that is not importable from ``sys.path`` is looked for in the current working directory
+too (as ``python -m`` would), so ``scabench accuracy --backends mypkg.mod:factory`` works from the
+folder that holds ``mypkg`` without installing it.
 
 A backend whose library is not installed is listed by :func:`available_backends` as unavailable
 with the reason; :func:`get_backend` raises :class:`BackendUnavailable` for it. Adapter modules
@@ -191,7 +194,7 @@ def _load_user(spec: str, options: dict) -> UserBackend:
     if not module_name or not attr:
         raise ValueError(f"name: a user backend is 'package.module:factory', got {spec!r}")
     try:
-        module = importlib.import_module(module_name)
+        module = _import_user_module(module_name)
     except ImportError as exc:
         raise BackendUnavailable(spec, f"cannot import {module_name!r} ({exc})") from exc
     factory = module
@@ -203,6 +206,24 @@ def _load_user(spec: str, options: dict) -> UserBackend:
     if not callable(factory):
         raise ValueError(f"name: {spec!r} is not callable")
     return UserBackend(factory(**options), spec)
+
+
+def _import_user_module(module_name: str):
+    """Import ``module_name``; if its top-level package is missing, retry with the working directory
+    on ``sys.path`` (a console script, unlike ``python -m``, does not put it there)."""
+    import os
+    import sys
+
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        cwd = os.getcwd()
+        top = module_name.split(".")[0]
+        if exc.name != top or cwd in sys.path or not (os.path.isdir(os.path.join(cwd, top))
+                                                      or os.path.isfile(os.path.join(cwd, f"{top}.py"))):
+            raise
+        sys.path.insert(0, cwd)
+        return importlib.import_module(module_name)
 
 
 class UserBackend:
