@@ -28,7 +28,7 @@ QUICK_BACKENDS = ("reference", "paper", "fcl", "coal", "coal-hull@medium")
 #: ran for over 8 minutes without finishing in the report's process pool, most likely a library call
 #: that never returns on a shrunk, degenerate pair (FCL's signed sphere-sphere does that, see its
 #: adapter). Until queries run under a time limit they are run by hand (`scabench hunt`), not here.
-HUNT_BACKENDS = ("fcl", "paper")
+HUNT_BACKENDS = ("fcl", "paper", "coal", "mujoco")
 HUNT_PAIRS = (("capsule", "capsule"), ("capsule", "elliptical_capsule"))
 DANCE_MODELS = ("exact", "paper")
 
