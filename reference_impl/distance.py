@@ -5,13 +5,18 @@ The algorithm of each pair type (see the kernel modules for the derivations):
 ================================  ====================================================================
 pair                              method
 ================================  ====================================================================
-sphere-sphere, sphere-capsule,    segment-segment closest points (Ericson 5.1.9, parallel branch);
-capsule-capsule                   ``sd = dist(axis, axis) - r1 - r2`` is exact, penetration included
-ellipsoid or elliptical capsule   support-function identity ``sd = -min_u H(u)``; every critical
-vs sphere or capsule              direction of every stratum (open regions, kink circles, their
-                                  intersections) is enumerated from the secular equation of a point
-                                  against an ellipsoid or an ellipse, each root bracketed and bisected
-                                  to the last bit: exact and global, no starting guess
+sphere-sphere, sphere-capsule,    segment-segment closest points (Ericson 5.1.9 without branches, and a
+capsule-capsule                   formulation accurate at any angle for axes within ~6 deg of parallel);
+                                  ``sd = dist(axis, axis) - r1 - r2`` is exact, penetration included
+ellipsoid or elliptical capsule   support-function identity ``sd = -min_u H(u)``. Fast path: the
+vs sphere or capsule              stratum (open region, kink circle, kink point) suggested by the axes'
+                                  closest points is solved in closed form plus one root of a secular
+                                  equation (Halley, bracketed), an active-set walk moves between strata,
+                                  and the result is accepted only with a duality-gap certificate
+                                  (gap <= 1e-14 x size). Otherwise every local minimum of every stratum
+                                  is enumerated (largest root and second minimum of each point-ellipse /
+                                  point-ellipsoid secular equation, hard cases, kink points): exact and
+                                  global, no starting guess
 ellipsoid / elliptical capsule    same identity; regions by safeguarded Riemannian Newton from the
 vs ellipsoid / elliptical capsule critical directions of the one-ellipsoid relaxations, kink circles
                                   by dense sampling refined by golden-section search
@@ -20,18 +25,23 @@ vs ellipsoid / elliptical capsule critical directions of the one-ellipsoid relax
 Capsules and elliptical capsules enter through the exact Minkowski reductions ``capsule = segment
 (+) ball`` and ``elliptical capsule = ellipsoid (+) segment``, so penetration depth is handled by the
 same identity as separation.
+
+Three entry points: :func:`signed_distance` (two shapes or two equal batches of one kind each),
+:func:`signed_distance_packed` (pre-packed batches of mixed kinds) and
+:func:`signed_distance_indexed` (pairs of rows of one packed array of volumes, e.g. all the
+collision pairs of a posture in one call; see :func:`pack_volumes`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._kernels.pairs import batch_signed_distance
-from ._kernels.segments import capsule_capsule_batch, sphere_capsule_batch, sphere_sphere_batch
+from ._kernels import one_ellipsoid, pairs, segments
+from ._kernels.pairs import N_COLUMNS, batch_signed_distance, pairs_indexed
 from .result import DistanceResult
 from .shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 
-__all__ = ["signed_distance", "pack"]
+__all__ = ["signed_distance", "signed_distance_packed", "signed_distance_indexed", "pack", "pack_volumes"]
 
 
 def pack(shape: Shape) -> tuple[np.ndarray, ...]:
@@ -86,13 +96,27 @@ def _round(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return arrays["a"], arrays["b"], arrays["radius"]
 
 
-def signed_distance(A: Shape, B: Shape) -> DistanceResult:
+def _elliptic(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Centre, rotation, semi-axes and half-length (0 for an ellipsoid), no copies."""
+    arrays = shape.arrays()
+    h = arrays["half_length"] if isinstance(shape, EllipticalCapsule) else np.zeros(len(shape))
+    return arrays["center"], arrays["rotation"], arrays["semi_axes"], h
+
+
+_ROUND = (Sphere, Capsule)
+_ELLIPTIC = (Ellipsoid, EllipticalCapsule)
+
+
+def signed_distance(A: Shape, B: Shape, *, parallel: bool = False) -> DistanceResult:
     """Exact signed distance between two shapes or two equal-size batches.
 
     Parameters
     ----------
     A, B : Sphere, Capsule, Ellipsoid or EllipticalCapsule
         Single shapes or batches of N; a single shape broadcasts against a batch.
+    parallel : bool
+        Spread a batch over all cores (numba ``prange``; the first call compiles the parallel
+        kernels). Results are identical to the single-threaded ones.
 
     Returns
     -------
@@ -106,21 +130,32 @@ def signed_distance(A: Shape, B: Shape) -> DistanceResult:
     pa = np.empty((n, 3))
     pb = np.empty((n, 3))
     normal = np.empty((n, 3))
+    par = bool(parallel) and n > 1
     if isinstance(A, Sphere) and isinstance(B, Sphere):
         a, b = A.arrays(), B.arrays()
-        sphere_sphere_batch(a["center"], a["radius"], b["center"], b["radius"], dist, pa, pb, normal)
-    elif isinstance(A, Sphere) and isinstance(B, Capsule):
-        a, b = A.arrays(), B.arrays()
-        sphere_capsule_batch(a["center"], a["radius"], b["a"], b["b"], b["radius"], False, dist, pa, pb, normal)
-    elif isinstance(A, Capsule) and isinstance(B, Sphere):
-        a, b = A.arrays(), B.arrays()
-        sphere_capsule_batch(b["center"], b["radius"], a["a"], a["b"], a["radius"], True, dist, pb, pa, normal)
+        kernel = segments.sphere_sphere_batch_parallel if par else segments.sphere_sphere_batch
+        kernel(a["center"], a["radius"], b["center"], b["radius"], dist, pa, pb, normal)
+    elif isinstance(A, _ROUND) and isinstance(B, _ROUND) and (isinstance(A, Sphere) or isinstance(B, Sphere)):
+        S, C = (A, B) if isinstance(A, Sphere) else (B, A)
+        s, c = S.arrays(), C.arrays()
+        kernel = segments.sphere_capsule_batch_parallel if par else segments.sphere_capsule_batch
+        flip = S is B
+        kernel(s["center"], s["radius"], c["a"], c["b"], c["radius"], flip, dist, pb if flip else pa,
+               pa if flip else pb, normal)
     elif isinstance(A, Capsule) and isinstance(B, Capsule):
-        capsule_capsule_batch(*_round(A), *_round(B), dist, pa, pb, normal)
+        kernel = segments.capsule_capsule_batch_parallel if par else segments.capsule_capsule_batch
+        kernel(*_round(A), *_round(B), dist, pa, pb, normal)
+    elif isinstance(A, _ELLIPTIC) != isinstance(B, _ELLIPTIC):
+        kernel = one_ellipsoid.ec_round_batch_parallel if par else one_ellipsoid.ec_round_batch
+        if isinstance(A, _ELLIPTIC):
+            kernel(*_elliptic(A), *_round(B), False, dist, pa, pb, normal)
+        else:
+            kernel(*_elliptic(B), *_round(A), True, dist, pb, pa, normal)
     else:
         pA = [np.ascontiguousarray(x) for x in pack(A)]
         pB = [np.ascontiguousarray(x) for x in pack(B)]
-        batch_signed_distance(*pA, *pB, dist, pa, pb, normal)
+        kernel = pairs.batch_signed_distance_parallel if par else batch_signed_distance
+        kernel(*pA, *pB, dist, pa, pb, normal)
     if batched:
         return DistanceResult(dist, pa, pb, normal)
     return DistanceResult(float(dist[0]), pa[0], pb[0], normal[0])
@@ -152,3 +187,65 @@ def signed_distance_packed(packed_a, packed_b):
     pB = [np.ascontiguousarray(x) for x in packed_b]
     batch_signed_distance(*pA, *pB, dist, pa, pb, normal)
     return DistanceResult(dist, pa, pb, normal)
+
+
+def pack_volumes(*shapes: Shape) -> np.ndarray:
+    """Pack shapes of any kinds (single shapes or batches) into one array of volumes, in order.
+
+    Row layout (``N_COLUMNS = 21``): centre (3), ball radius, has-ellipsoid flag (0/1), rotation (9,
+    row-major), semi-axes (3), segment half-vector (3), half-length of an elliptical capsule.
+
+    Returns
+    -------
+    volumes : array, shape (V, 21)
+        For :func:`signed_distance_indexed`; V is the total number of shapes.
+    """
+    blocks = []
+    for k, shape in enumerate(shapes):
+        if not isinstance(shape, Shape):
+            raise ValueError(f"pack_volumes: argument {k} must be a Sphere, Capsule, Ellipsoid or "
+                             f"EllipticalCapsule, got {type(shape).__name__}")
+        center, radius, ellipsoid, rotation, semi_axes, half_vector = pack(shape)
+        n = len(shape)
+        block = np.empty((n, N_COLUMNS))
+        block[:, 0:3] = center
+        block[:, 3] = radius
+        block[:, 4] = ellipsoid
+        block[:, 5:14] = np.reshape(rotation, (n, 9))
+        block[:, 14:17] = semi_axes
+        block[:, 17:20] = half_vector
+        block[:, 20] = shape.arrays()["half_length"] if isinstance(shape, EllipticalCapsule) else 0.0
+        blocks.append(block)
+    if not blocks:
+        return np.empty((0, N_COLUMNS))
+    return np.concatenate(blocks)
+
+
+def signed_distance_indexed(volumes: np.ndarray, ia, ib) -> DistanceResult:
+    """Exact signed distance of the pairs ``(volumes[ia[k]], volumes[ib[k]])`` in one call.
+
+    Parameters
+    ----------
+    volumes : array, shape (V, 21)
+        From :func:`pack_volumes` (or built the same way, e.g. from posed kinematics).
+    ia, ib : int array-like, shape (P,)
+        Row indices of A and B of each pair.
+
+    Returns
+    -------
+    DistanceResult
+        ``distance`` of shape (P,), ``point_a``, ``point_b``, ``normal`` of shape (P, 3) (views into
+        one (P, 10) result array).
+    """
+    V = np.ascontiguousarray(volumes, dtype=np.float64)
+    if V.ndim != 2 or V.shape[1] != N_COLUMNS:
+        raise ValueError(f"signed_distance_indexed: volumes must have shape (V, {N_COLUMNS}), got {V.shape}")
+    ia = np.ascontiguousarray(ia, dtype=np.int64)
+    ib = np.ascontiguousarray(ib, dtype=np.int64)
+    if ia.ndim != 1 or ia.shape != ib.shape:
+        raise ValueError(f"signed_distance_indexed: ia and ib must be 1-D of equal length, got {ia.shape}, {ib.shape}")
+    out = np.empty((len(ia), 10))
+    bad = pairs_indexed(V, ia, ib, out)
+    if bad >= 0:
+        raise ValueError(f"signed_distance_indexed: pair {bad} indexes ({ia[bad]}, {ib[bad]}) outside 0..{len(V) - 1}")
+    return DistanceResult(out[:, 0], out[:, 4:7], out[:, 7:10], out[:, 1:4])

@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .segments import capsule_capsule
+from .one_ellipsoid import ec_round_pair
+from .segments import capsule_capsule, capsule_pair
 from .support import minimize_one_ellipsoid, minimize_two_ellipsoids
 from .vec import clamp, dot3, norm3
 
@@ -183,11 +184,140 @@ def pair_signed_distance(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, pa, pb,
     return -h
 
 
-@njit(cache=True, parallel=False)
+@njit(cache=True, inline="always", error_model="numpy")
+def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i):
+    """Row ``i`` of a packed batch, dispatched to the kernel of its pair type."""
+    if not eA[i] and not eB[i]:
+        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = capsule_pair(
+            cA[i, 0] - sA[i, 0], cA[i, 1] - sA[i, 1], cA[i, 2] - sA[i, 2],
+            cA[i, 0] + sA[i, 0], cA[i, 1] + sA[i, 1], cA[i, 2] + sA[i, 2], rA[i],
+            cB[i, 0] - sB[i, 0], cB[i, 1] - sB[i, 1], cB[i, 2] - sB[i, 2],
+            cB[i, 0] + sB[i, 0], cB[i, 1] + sB[i, 1], cB[i, 2] + sB[i, 2], rB[i])
+        sg = 1.0
+        ea = True
+    elif eA[i] != eB[i]:
+        # One ellipsoid: the elliptical capsule's half-length is the length of its half-vector.
+        if eA[i]:
+            cE, RE, DE, sE, cR, rR, sR = cA, RA, DA, sA, cB, rB, sB
+        else:
+            cE, RE, DE, sE, cR, rR, sR = cB, RB, DB, sB, cA, rA, sA
+        hh = np.sqrt(sE[i, 0] ** 2 + sE[i, 1] ** 2 + sE[i, 2] ** 2)
+        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = ec_round_pair(
+            cE[i, 0], cE[i, 1], cE[i, 2], RE[i, 0, 0], RE[i, 0, 1], RE[i, 0, 2], RE[i, 1, 0], RE[i, 1, 1],
+            RE[i, 1, 2], RE[i, 2, 0], RE[i, 2, 1], RE[i, 2, 2], DE[i, 0], DE[i, 1], DE[i, 2], hh,
+            cR[i, 0] - sR[i, 0], cR[i, 1] - sR[i, 1], cR[i, 2] - sR[i, 2],
+            cR[i, 0] + sR[i, 0], cR[i, 1] + sR[i, 1], cR[i, 2] + sR[i, 2], rR[i])
+        sg = 1.0 if eA[i] else -1.0
+        ea = eA[i]
+    else:
+        dist[i] = pair_signed_distance(cA[i], rA[i], eA[i], RA[i], DA[i], sA[i], cB[i], rB[i], eB[i], RB[i],
+                                       DB[i], sB[i], pa[i], pb[i], normal[i])
+        return
+    dist[i] = d
+    normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
+    if ea:
+        pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
+        pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz
+    else:
+        pb[i, 0], pb[i, 1], pb[i, 2] = pax, pay, paz
+        pa[i, 0], pa[i, 1], pa[i, 2] = pbx, pby, pbz
+
+
+@njit(cache=True, error_model="numpy")
 def batch_signed_distance(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal):
-    """Loop of :func:`pair_signed_distance` over a batch of N pairs (arrays with leading N)."""
-    n = cA.shape[0]
-    for i in prange(n):
-        dist[i] = pair_signed_distance(
-            cA[i], rA[i], eA[i], RA[i], DA[i], sA[i], cB[i], rB[i], eB[i], RB[i], DB[i], sB[i], pa[i], pb[i], normal[i]
-        )
+    """:func:`pair_signed_distance` over a packed batch of N pairs of any (mixed) types.
+
+    Rows without an ellipsoid go to the segment kernel, rows with one to :mod:`one_ellipsoid`,
+    rows with two to the support-function search of :mod:`support`.
+    """
+    for i in range(dist.shape[0]):
+        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def batch_signed_distance_parallel(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal):
+    """:func:`batch_signed_distance` over all cores (``prange``)."""
+    for i in prange(dist.shape[0]):
+        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i)
+
+
+# --------------------------------------------------------------------------------------------
+# Mixed pairs of packed volumes by index: all pairs of a posture in one call.
+# --------------------------------------------------------------------------------------------
+
+#: Columns of a packed volume row (see :func:`pairs_indexed`).
+COL_CENTER = 0
+COL_RADIUS = 3
+COL_ELLIPSOID = 4
+COL_ROTATION = 5
+COL_SEMI_AXES = 14
+COL_HALF_VECTOR = 17
+COL_HALF_LENGTH = 20
+N_COLUMNS = 21
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _indexed_row(V, i, j):
+    """Signed distance of packed volumes ``i`` (A) and ``j`` (B), scalar results
+    ``(d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz)``; two-ellipsoid pairs return ``d = nan`` for the
+    caller to handle."""
+    ei = V[i, COL_ELLIPSOID] != 0.0
+    ej = V[j, COL_ELLIPSOID] != 0.0
+    if not ei and not ej:
+        return capsule_pair(
+            V[i, 0] - V[i, 17], V[i, 1] - V[i, 18], V[i, 2] - V[i, 19],
+            V[i, 0] + V[i, 17], V[i, 1] + V[i, 18], V[i, 2] + V[i, 19], V[i, 3],
+            V[j, 0] - V[j, 17], V[j, 1] - V[j, 18], V[j, 2] - V[j, 19],
+            V[j, 0] + V[j, 17], V[j, 1] + V[j, 18], V[j, 2] + V[j, 19], V[j, 3])
+    if ei != ej:
+        e, o = (i, j) if ei else (j, i)
+        d, nx, ny, nz, pex, pey, pez, pox, poy, poz = ec_round_pair(
+            V[e, 0], V[e, 1], V[e, 2], V[e, 5], V[e, 6], V[e, 7], V[e, 8], V[e, 9], V[e, 10], V[e, 11],
+            V[e, 12], V[e, 13], V[e, 14], V[e, 15], V[e, 16], V[e, 20],
+            V[o, 0] - V[o, 17], V[o, 1] - V[o, 18], V[o, 2] - V[o, 19],
+            V[o, 0] + V[o, 17], V[o, 1] + V[o, 18], V[o, 2] + V[o, 19], V[o, 3])
+        if ei:
+            return d, nx, ny, nz, pex, pey, pez, pox, poy, poz
+        return d, -nx, -ny, -nz, pox, poy, poz, pex, pey, pez
+    return np.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def pairs_indexed(V, ia, ib, out):
+    """Signed distances of the volume pairs ``(ia[k], ib[k])`` of the packed volumes ``V``.
+
+    Parameters
+    ----------
+    V : array, shape (n_volumes, N_COLUMNS)
+        Per volume: centre (3), ball radius, has-ellipsoid flag (0/1), rotation (9, row-major),
+        semi-axes (3), segment half-vector (3), half-length of an elliptical capsule.
+    ia, ib : int arrays, shape (P,)
+    out : array, shape (P, 10)
+        Written per pair with the distance, the normal (A to B), ``point_a`` and ``point_b``.
+
+    Returns
+    -------
+    int
+        -1 on success, else the first ``k`` whose indices are out of range (nothing written there).
+    """
+    n = V.shape[0]
+    for k in range(ia.shape[0]):
+        i = ia[k]
+        j = ib[k]
+        if i < 0 or i >= n or j < 0 or j >= n:
+            return k
+        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = _indexed_row(V, i, j)
+        if d != d:
+            # Two ellipsoids: the support-function search (array interface).
+            pa = out[k, 4:7]
+            pb = out[k, 7:10]
+            nr = out[k, 1:4]
+            out[k, 0] = pair_signed_distance(
+                V[i, 0:3], V[i, 3], True, V[i, 5:14].reshape((3, 3)), V[i, 14:17], V[i, 17:20],
+                V[j, 0:3], V[j, 3], True, V[j, 5:14].reshape((3, 3)), V[j, 14:17], V[j, 17:20], pa, pb, nr)
+            continue
+        out[k, 0] = d
+        out[k, 1], out[k, 2], out[k, 3] = nx, ny, nz
+        out[k, 4], out[k, 5], out[k, 6] = pax, pay, paz
+        out[k, 7], out[k, 8], out[k, 9] = pbx, pby, pbz
+    return -1

@@ -1,13 +1,21 @@
-"""Kernels of the paper-faithful variant (Dube & Tapson, eqs 1-12); see :mod:`reference_impl.paper`."""
+"""Kernels of the paper-faithful variant (Dube & Tapson, eqs 1-12); see :mod:`reference_impl.paper`.
+
+Scalar code without allocation (no arrays cross a call). The elliptical-capsule kernel has up to
+five candidates in the paper's order (turning point in the cylinder, turning points against the two
+cap ellipsoids, the two end points) and keeps the first smallest. It solves them in the order of a
+cheap lower bound and stops at the first bound above the best so far: a candidate whose bound
+``u.q - h_E(u)`` (a lower bound of the signed distance from ``q`` for every unit ``u``, nearly tight
+for the normal of the conic's level set through ``q``) already exceeds the best so far cannot win
+and is not solved, which leaves the result unchanged.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from .normal_feet import closest_point
-from .segments import any_perpendicular
-from .vec import cross3, dot3, norm3
+from .conics import closest2, closest3
+from .segments import perpendicular_unit
 
 #: Below this ``n.n / (l_p^2 l_q^2)`` the common normal of eqs (2)-(3) is undefined (parallel axes).
 PARALLEL = 1e-12
@@ -15,213 +23,307 @@ PARALLEL = 1e-12
 ALPHA_ZERO = 1e-12
 
 
-@njit(cache=True)
-def _point_line_foot(p, q0, q1, foot):
-    """Foot of the perpendicular from p on the line q0-q1; returns its parameter t (0..1 inside)."""
-    d = q1 - q0
-    dd = dot3(d, d)
-    t = dot3(p - q0, d) / dd if dd > 0.0 else 0.0
-    for i in range(3):
-        foot[i] = q0[i] + t * d[i]
-    return t
+@njit(cache=True, inline="always", error_model="numpy")
+def _foot(px, py, pz, ax, ay, az, bx, by, bz):
+    """Foot of the perpendicular from p on the line a-b: ``(t, fx, fy, fz)`` (t in [0, 1] inside)."""
+    dx, dy, dz = bx - ax, by - ay, bz - az
+    dd = dx * dx + dy * dy + dz * dz
+    t = ((px - ax) * dx + (py - ay) * dy + (pz - az) * dz) / dd if dd > 0.0 else 0.0
+    return t, ax + t * dx, ay + t * dy, az + t * dz
 
 
-@njit(cache=True)
-def paper_capsule_capsule(p0, p1, rp, q0, q1, rq, pa, pb, normal):
-    """Capsule-capsule by eqs (1)-(4) plus the endpoint distances.
+@njit(cache=True, inline="always", error_model="numpy")
+def paper_capsule_pair(p0x, p0y, p0z, p1x, p1y, p1z, rp, q0x, q0y, q0z, q1x, q1y, q1z, rq):
+    """Capsule-capsule by eqs (1)-(4) plus the endpoint distances, on scalars.
 
     Candidates: the common-normal point of eqs (1)-(3) with the point-line distance of eq (4),
     used when both feet fall inside their segments; each end point against the other axis (point to
     line, used when the foot falls inside the other segment); end point to end point. The smallest
     candidate minus both radii.
+
+    Returns ``(distance, nx, ny, nz, pax, pay, paz, pbx, pby, pbz)``.
     """
     best = np.inf
-    ca = np.empty(3)
-    cb = np.empty(3)
-    tmp = np.empty(3)
-    dp = p1 - p0
-    dq = q1 - q0
-    lp2 = dot3(dp, dp)
-    lq2 = dot3(dq, dq)
-    n = np.empty(3)
-    cross3(dp, dq, n)
-    nn = dot3(n, n)
+    ax = ay = az = bx = by = bz = 0.0
+    dpx, dpy, dpz = p1x - p0x, p1y - p0y, p1z - p0z
+    dqx, dqy, dqz = q1x - q0x, q1y - q0y, q1z - q0z
+    lp2 = dpx * dpx + dpy * dpy + dpz * dpz
+    lq2 = dqx * dqx + dqy * dqy + dqz * dqz
+    nx = dpy * dqz - dpz * dqy
+    ny = dpz * dqx - dpx * dqz
+    nz = dpx * dqy - dpy * dqx
+    nn = nx * nx + ny * ny + nz * nz
     if lp2 > 0.0 and lq2 > 0.0 and nn > PARALLEL * lp2 * lq2:
-        w = np.empty(3)
-        cross3(p0 - q0, dq, w)
-        mu = dot3(w, n) / nn  # eq (2)
-        pc = p0 - mu * dp  # eq (1)
-        tq = _point_line_foot(pc, q0, q1, tmp)
+        rx, ry, rz = p0x - q0x, p0y - q0y, p0z - q0z
+        wx = ry * dqz - rz * dqy
+        wy = rz * dqx - rx * dqz
+        wz = rx * dqy - ry * dqx
+        mu = (wx * nx + wy * ny + wz * nz) / nn  # eq (2)
+        pcx, pcy, pcz = p0x - mu * dpx, p0y - mu * dpy, p0z - mu * dpz  # eq (1)
+        tq, fx, fy, fz = _foot(pcx, pcy, pcz, q0x, q0y, q0z, q1x, q1y, q1z)
         if -mu >= 0.0 and -mu <= 1.0 and tq >= 0.0 and tq <= 1.0:
-            cross3(pc - q0, pc - q1, w)
-            d = norm3(w) / np.sqrt(lq2)  # eq (4)
+            ux, uy, uz = pcx - q0x, pcy - q0y, pcz - q0z
+            vx, vy, vz = pcx - q1x, pcy - q1y, pcz - q1z
+            cx = uy * vz - uz * vy
+            cy = uz * vx - ux * vz
+            cz = ux * vy - uy * vx
+            d = np.sqrt(cx * cx + cy * cy + cz * cz) / np.sqrt(lq2)  # eq (4)
             if d < best:
                 best = d
-                ca[:] = pc
-                cb[:] = tmp
+                ax, ay, az = pcx, pcy, pcz
+                bx, by, bz = fx, fy, fz
+    # End points against the other axis: P's ends against Q, then Q's ends against P.
     for which in range(4):
         if which == 0:
-            p, a0, a1 = p0, q0, q1
+            px, py, pz = p0x, p0y, p0z
         elif which == 1:
-            p, a0, a1 = p1, q0, q1
+            px, py, pz = p1x, p1y, p1z
         elif which == 2:
-            p, a0, a1 = q0, p0, p1
+            px, py, pz = q0x, q0y, q0z
         else:
-            p, a0, a1 = q1, p0, p1
-        t = _point_line_foot(p, a0, a1, tmp)
+            px, py, pz = q1x, q1y, q1z
+        if which < 2:
+            t, fx, fy, fz = _foot(px, py, pz, q0x, q0y, q0z, q1x, q1y, q1z)
+        else:
+            t, fx, fy, fz = _foot(px, py, pz, p0x, p0y, p0z, p1x, p1y, p1z)
         if t >= 0.0 and t <= 1.0:
-            d = norm3(p - tmp)
+            d = np.sqrt((px - fx) ** 2 + (py - fy) ** 2 + (pz - fz) ** 2)
             if d < best:
                 best = d
                 if which < 2:  # an end point of P against Q's axis
-                    ca[:] = p
-                    cb[:] = tmp
+                    ax, ay, az = px, py, pz
+                    bx, by, bz = fx, fy, fz
                 else:  # an end point of Q against P's axis
-                    cb[:] = p
-                    ca[:] = tmp
-    for pe in (p0, p1):
-        for qe in (q0, q1):
-            d = norm3(pe - qe)
-            if d < best:
-                best = d
-                ca[:] = pe
-                cb[:] = qe
+                    bx, by, bz = px, py, pz
+                    ax, ay, az = fx, fy, fz
+    for which in range(4):
+        ex, ey, ez = (p0x, p0y, p0z) if which < 2 else (p1x, p1y, p1z)
+        gx, gy, gz = (q0x, q0y, q0z) if which % 2 == 0 else (q1x, q1y, q1z)
+        d = np.sqrt((ex - gx) ** 2 + (ey - gy) ** 2 + (ez - gz) ** 2)
+        if d < best:
+            best = d
+            ax, ay, az = ex, ey, ez
+            bx, by, bz = gx, gy, gz
     if best > 1e-300:
-        for i in range(3):
-            normal[i] = (cb[i] - ca[i]) / best
+        ox, oy, oz = (bx - ax) / best, (by - ay) / best, (bz - az) / best
     else:
-        cross3(dp, dq, n)
-        if norm3(n) > 0.0:
-            for i in range(3):
-                normal[i] = n[i] / norm3(n)
+        cn = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if cn > 0.0:
+            ox, oy, oz = nx / cn, ny / cn, nz / cn
+        elif lp2 >= lq2:
+            ox, oy, oz = perpendicular_unit(dpx, dpy, dpz)
         else:
-            any_perpendicular(dp if lp2 >= lq2 else dq, normal)
-    for i in range(3):
-        pa[i] = ca[i] + rp * normal[i]
-        pb[i] = cb[i] - rq * normal[i]
-    return best - rp - rq
+            ox, oy, oz = perpendicular_unit(dqx, dqy, dqz)
+    return (best - rp - rq, ox, oy, oz, ax + rp * ox, ay + rp * oy, az + rp * oz,
+            bx - rq * ox, by - rq * oy, bz - rq * oz)
 
 
-@njit(cache=True)
-def _to_local(center, R, p, out):
-    for a in range(3):
-        out[a] = R[0, a] * (p[0] - center[0]) + R[1, a] * (p[1] - center[1]) + R[2, a] * (p[2] - center[2])
+@njit(cache=True, inline="always", error_model="numpy")
+def _lower_bound(qx, qy, qz, a0, a1, a2, h):
+    """A lower bound of :func:`_surface_candidate` at the local point ``q``.
+
+    ``sd(q, E) = max over unit u of (u.q - h_E(u))``, so any ``u`` gives one; the normal of the
+    level set of the conic through ``q`` (``u ~ q / e^2``) makes it tight to second order.
+    """
+    if h > 0.0 and abs(qz) <= h:
+        ux, uy = qx / (a0 * a0), qy / (a1 * a1)
+        un = np.sqrt(ux * ux + uy * uy)
+        if not (un > 0.0):
+            return -min(a0, a1)
+        return (ux * qx + uy * qy - np.sqrt((a0 * ux) ** 2 + (a1 * uy) ** 2)) / un
+    zc = h if qz > 0.0 else -h
+    yz = qz - zc
+    ux, uy, uz = qx / (a0 * a0), qy / (a1 * a1), yz / (a2 * a2)
+    un = np.sqrt(ux * ux + uy * uy + uz * uz)
+    if not (un > 0.0):
+        return -min(a0, a1, a2)
+    return (ux * qx + uy * qy + uz * yz - np.sqrt((a0 * ux) ** 2 + (a1 * uy) ** 2 + (a2 * uz) ** 2)) / un
 
 
-@njit(cache=True)
-def _to_world(center, R, q, out):
-    for i in range(3):
-        out[i] = center[i] + R[i, 0] * q[0] + R[i, 1] * q[1] + R[i, 2] * q[2]
-
-
-@njit(cache=True)
-def _surface_candidate(ql, D, h, k_local, n_local):
+@njit(cache=True, inline="always", error_model="numpy")
+def _surface_candidate(qx, qy, qz, a0, a1, a2, h):
     """Signed distance from a local point to the elliptical capsule by the paper's endpoint rules.
 
     Within the cylinder's z-range: point-ellipse distance in the cross-section (eqs 9-12 for a point).
     Beyond it: point-ellipsoid distance to the cap ellipsoid at z = +-h (for h = 0, the ellipsoid).
-    Writes the surface point and its outward normal (local frame).
+
+    Returns ``(d, kx, ky, kz, nx, ny, nz)``: the distance, the surface point and its outward unit
+    normal (local frame).
     """
-    if h > 0.0 and abs(ql[2]) <= h:
-        e2 = D[:2].copy()
-        y2 = ql[:2].copy()
-        x2 = np.empty(2)
-        d = closest_point(e2, y2, x2)
-        k_local[0], k_local[1], k_local[2] = x2[0], x2[1], ql[2]
-        n_local[0], n_local[1], n_local[2] = x2[0] / (D[0] * D[0]), x2[1] / (D[1] * D[1]), 0.0
-    else:
-        zc = h if ql[2] > 0.0 else -h
-        y3 = np.array([ql[0], ql[1], ql[2] - zc])
-        x3 = np.empty(3)
-        d = closest_point(D, y3, x3)
-        k_local[0], k_local[1], k_local[2] = x3[0], x3[1], x3[2] + zc
-        for a in range(3):
-            n_local[a] = x3[a] / (D[a] * D[a])
-    nn = norm3(n_local)
-    for a in range(3):
-        n_local[a] /= nn
+    if h > 0.0 and abs(qz) <= h:
+        d, n0, n1 = closest2(a0, a1, qx, qy, 0.0, 0.0)
+        return d, qx - d * n0, qy - d * n1, qz, n0, n1, 0.0
+    zc = h if qz > 0.0 else -h
+    yz = qz - zc
+    d, n0, n1, n2 = closest3(a0, a1, a2, qx, qy, yz, 0.0, 0.0, 0.0)
+    return d, qx - d * n0, qy - d * n1, yz - d * n2 + zc, n0, n1, n2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def paper_ec_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a1, a2, h,
+                  p0x, p0y, p0z, p1x, p1y, p1z, r):
+    """Elliptical capsule (A) against a circular capsule (B) by eqs (5)-(12) and the endpoint rules.
+
+    Returns ``(distance, nx, ny, nz, pax, pay, paz, pbx, pby, pbz)``: ``pa`` on A, ``pb`` on B, the
+    normal from A to B.
+    """
+    # The capsule's end points in the elliptical capsule's frame.
+    dx, dy, dz = p0x - Cx, p0y - Cy, p0z - Cz
+    l0x = R00 * dx + R10 * dy + R20 * dz
+    l0y = R01 * dx + R11 * dy + R21 * dz
+    l0z = R02 * dx + R12 * dy + R22 * dz
+    dx, dy, dz = p1x - Cx, p1y - Cy, p1z - Cz
+    l1x = R00 * dx + R10 * dy + R20 * dz
+    l1y = R01 * dx + R11 * dy + R21 * dz
+    l1z = R02 * dx + R12 * dy + R22 * dz
+    scale = abs(l0x) + abs(l0y) + abs(l0z) + abs(l1x) + abs(l1y) + abs(l1z) + a0 + a1 + a2 + h
+    margin = 1e-12 * scale
+    inf = np.inf
+    # The candidate points in the paper's order: 0 the turning point in the cylinder, 1-2 the turning
+    # points against the caps at +h and -h, 3-4 the end points; an invalid one keeps lb = inf.
+    c0x = c0y = c0z = c1x = c1y = c1z = c2x = c2y = c2z = 0.0
+    lb0 = lb1 = lb2 = inf
+    d3x, d3y, d3z = l1x - l0x, l1y - l0y, l1z - l0z
+    length = np.sqrt(d3x * d3x + d3y * d3y + d3z * d3z)
+    A2 = a0 * a0
+    B2 = a1 * a1
+    if length > 0.0:
+        # (reciprocals once: the expressions are the paper's, evaluated with multiplications)
+        il = 1.0 / length
+        iA2 = 1.0 / A2
+        iB2 = 1.0 / B2
+        iC2 = 1.0 / (a2 * a2)
+        ux, uy, uz = d3x * il, d3y * il, d3z * il  # eqs (5)-(6): 3-D unit direction, x and y parts
+        # Candidate 0: the turning point of eq (8) on the axis projected into the cross-section.
+        alpha = ux * ux * iA2 + uy * uy * iB2
+        beta = 2.0 * (l0x * ux * iA2 + l0y * uy * iB2)
+        if alpha * min(A2, B2) > ALPHA_ZERO:
+            lam = -beta / (2.0 * alpha)  # eq (8)
+            if lam >= 0.0 and lam <= length:
+                k = lam * il
+                c0x = l0x + k * d3x
+                c0y = l0y + k * d3y
+                c0z = l0z + k * d3z
+                if abs(c0z) <= h:
+                    lb0 = _lower_bound(c0x, c0y, c0z, a0, a1, a2, h)
+        # Candidates 1-2: the same construction against each cap ellipsoid ("the equations can be
+        # adjusted"), in 3-D; for h = 0 both caps are the ellipsoid itself (one candidate).
+        alpha3 = alpha + uz * uz * iC2
+        i2a3 = 0.5 / alpha3
+        for cap in range(2 if h > 0.0 else 1):
+            zc = h if cap == 0 else -h
+            beta3 = beta + 2.0 * (l0z - zc) * uz * iC2
+            lam = -beta3 * i2a3
+            if lam >= 0.0 and lam <= length:
+                k = lam * il
+                sx = l0x + k * d3x
+                sy = l0y + k * d3y
+                sz = l0z + k * d3z
+                if (zc > 0.0 and sz > h) or (zc < 0.0 and sz < -h) or (h == 0.0):
+                    if cap == 0:
+                        c1x, c1y, c1z = sx, sy, sz
+                        lb1 = _lower_bound(sx, sy, sz, a0, a1, a2, h)
+                    else:
+                        c2x, c2y, c2z = sx, sy, sz
+                        lb2 = _lower_bound(sx, sy, sz, a0, a1, a2, h)
+    # Candidates 3-4: the end points (point-ellipse in the z-range, point-ellipsoid on the caps).
+    lb3 = _lower_bound(l0x, l0y, l0z, a0, a1, a2, h)
+    lb4 = _lower_bound(l1x, l1y, l1z, a0, a1, a2, h) if length > 0.0 else inf  # a sphere's ends coincide
+    # Solve in order of the lower bounds, stop when the next bound exceeds the best; ties go to the
+    # earlier candidate in the paper's order, so the result is that of the sequential scan.
+    best = inf
+    best_k = 5
+    kx = ky = kz = nbx = nby = nbz = cbx = cby = cbz = 0.0
+    for _ in range(5):
+        k = 0
+        lbk = lb0
+        if lb1 < lbk:
+            k, lbk = 1, lb1
+        if lb2 < lbk:
+            k, lbk = 2, lb2
+        if lb3 < lbk:
+            k, lbk = 3, lb3
+        if lb4 < lbk:
+            k, lbk = 4, lb4
+        if lbk == inf or lbk - margin > best:
+            break
+        if k == 0:
+            px, py, pz = c0x, c0y, c0z
+            lb0 = inf
+        elif k == 1:
+            px, py, pz = c1x, c1y, c1z
+            lb1 = inf
+        elif k == 2:
+            px, py, pz = c2x, c2y, c2z
+            lb2 = inf
+        elif k == 3:
+            px, py, pz = l0x, l0y, l0z
+            lb3 = inf
+        else:
+            px, py, pz = l1x, l1y, l1z
+            lb4 = inf
+        d, qx, qy, qz, n0, n1, n2 = _surface_candidate(px, py, pz, a0, a1, a2, h)  # eqs (9)-(12)
+        if d < best or (d == best and k < best_k):
+            best = d
+            best_k = k
+            kx, ky, kz, nbx, nby, nbz, cbx, cby, cbz = qx, qy, qz, n0, n1, n2, px, py, pz
+    nx = R00 * nbx + R01 * nby + R02 * nbz
+    ny = R10 * nbx + R11 * nby + R12 * nbz
+    nz = R20 * nbx + R21 * nby + R22 * nbz
+    pax = Cx + R00 * kx + R01 * ky + R02 * kz
+    pay = Cy + R10 * kx + R11 * ky + R12 * kz
+    paz = Cz + R20 * kx + R21 * ky + R22 * kz
+    cwx = Cx + R00 * cbx + R01 * cby + R02 * cbz
+    cwy = Cy + R10 * cbx + R11 * cby + R12 * cbz
+    cwz = Cz + R20 * cbx + R21 * cby + R22 * cbz
+    return best - r, nx, ny, nz, pax, pay, paz, cwx - r * nx, cwy - r * ny, cwz - r * nz
+
+
+@njit(cache=True, error_model="numpy")
+def paper_capsule_capsule(p0, p1, rp, q0, q1, rq, pa, pb, normal):
+    """:func:`paper_capsule_pair` on (3,) arrays; writes ``pa``, ``pb``, ``normal``, returns the distance."""
+    d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = paper_capsule_pair(
+        p0[0], p0[1], p0[2], p1[0], p1[1], p1[2], rp, q0[0], q0[1], q0[2], q1[0], q1[1], q1[2], rq)
+    normal[0], normal[1], normal[2] = nx, ny, nz
+    pa[0], pa[1], pa[2] = pax, pay, paz
+    pb[0], pb[1], pb[2] = pbx, pby, pbz
     return d
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def paper_ec_capsule(center, R, D, h, p0, p1, r, pa, pb, normal):
-    """Elliptical capsule (A) against a circular capsule (B) by eqs (5)-(12) and the endpoint rules.
-
-    Returns the signed distance; ``pa`` on A, ``pb`` on B, ``normal`` from A to B.
-    """
-    l0 = np.empty(3)
-    l1 = np.empty(3)
-    _to_local(center, R, p0, l0)
-    _to_local(center, R, p1, l1)
-    best = np.inf
-    kb = np.empty(3)
-    nb = np.empty(3)
-    cb = np.empty(3)
-    k = np.empty(3)
-    nl = np.empty(3)
-    # Candidate 1: the turning point of eq (8) on the axis projected into the cross-section.
-    d3 = l1 - l0
-    length = norm3(d3)
-    a2 = D[0] * D[0]
-    b2 = D[1] * D[1]
-    if length > 0.0:
-        ux, uy = d3[0] / length, d3[1] / length  # eqs (5)-(6): 3-D unit direction, x and y parts
-        alpha = ux * ux / a2 + uy * uy / b2
-        beta = 2.0 * (l0[0] * ux / a2 + l0[1] * uy / b2)
-        if alpha * min(a2, b2) > ALPHA_ZERO:
-            lam = -beta / (2.0 * alpha)  # eq (8)
-            if lam >= 0.0 and lam <= length:
-                s = l0 + lam * d3 / length
-                if abs(s[2]) <= h:
-                    d = _surface_candidate(s, D, h, k, nl)  # eqs (9)-(12)
-                    if d < best:
-                        best = d
-                        kb[:] = k
-                        nb[:] = nl
-                        cb[:] = s
-        # Same construction against each cap ellipsoid ("the equations can be adjusted"), in 3-D.
-        for zc in (h, -h):
-            c3 = D[2] * D[2]
-            alpha3 = ux * ux / a2 + uy * uy / b2 + (d3[2] / length) ** 2 / c3
-            beta3 = 2.0 * (l0[0] * ux / a2 + l0[1] * uy / b2 + (l0[2] - zc) * (d3[2] / length) / c3)
-            lam = -beta3 / (2.0 * alpha3)
-            if lam >= 0.0 and lam <= length:
-                s = l0 + lam * d3 / length
-                if (zc > 0.0 and s[2] > h) or (zc < 0.0 and s[2] < -h) or (h == 0.0):
-                    d = _surface_candidate(s, D, h, k, nl)
-                    if d < best:
-                        best = d
-                        kb[:] = k
-                        nb[:] = nl
-                        cb[:] = s
-    # Candidates 2: the end points (point-ellipse in the z-range, point-ellipsoid on the caps).
-    for p in (l0, l1):
-        d = _surface_candidate(p, D, h, k, nl)
-        if d < best:
-            best = d
-            kb[:] = k
-            nb[:] = nl
-            cb[:] = p
-    kw = np.empty(3)
-    cw = np.empty(3)
-    _to_world(center, R, kb, kw)
-    _to_world(center, R, cb, cw)
-    for i in range(3):
-        normal[i] = R[i, 0] * nb[0] + R[i, 1] * nb[1] + R[i, 2] * nb[2]
-        pa[i] = kw[i]
-        pb[i] = cw[i] - r * normal[i]
-    return best - r
+    """:func:`paper_ec_pair` on arrays; writes ``pa`` (on A), ``pb`` (on B), ``normal``, returns the distance."""
+    d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = paper_ec_pair(
+        center[0], center[1], center[2], R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1],
+        R[2, 2], D[0], D[1], D[2], h, p0[0], p0[1], p0[2], p1[0], p1[1], p1[2], r)
+    normal[0], normal[1], normal[2] = nx, ny, nz
+    pa[0], pa[1], pa[2] = pax, pay, paz
+    pb[0], pb[1], pb[2] = pbx, pby, pbz
+    return d
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def paper_capsule_batch(a0, a1, ra, b0, b1, rb, dist, pa, pb, normal):
-    """Loop of :func:`paper_capsule_capsule` over N pairs (arrays with leading N)."""
+    """:func:`paper_capsule_pair` over N pairs (arrays with leading N)."""
     for i in range(dist.shape[0]):
-        dist[i] = paper_capsule_capsule(a0[i], a1[i], ra[i], b0[i], b1[i], rb[i], pa[i], pb[i], normal[i])
+        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = paper_capsule_pair(
+            a0[i, 0], a0[i, 1], a0[i, 2], a1[i, 0], a1[i, 1], a1[i, 2], ra[i],
+            b0[i, 0], b0[i, 1], b0[i, 2], b1[i, 0], b1[i, 1], b1[i, 2], rb[i])
+        dist[i] = d
+        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+        pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
+        pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def paper_ec_capsule_batch(center, R, D, h, p0, p1, r, dist, pa, pb, normal):
-    """Loop of :func:`paper_ec_capsule` over N pairs (arrays with leading N)."""
+    """:func:`paper_ec_pair` over N pairs (arrays with leading N)."""
     for i in range(dist.shape[0]):
-        dist[i] = paper_ec_capsule(center[i], R[i], D[i], h[i], p0[i], p1[i], r[i], pa[i], pb[i], normal[i])
+        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = paper_ec_pair(
+            center[i, 0], center[i, 1], center[i, 2], R[i, 0, 0], R[i, 0, 1], R[i, 0, 2], R[i, 1, 0], R[i, 1, 1],
+            R[i, 1, 2], R[i, 2, 0], R[i, 2, 1], R[i, 2, 2], D[i, 0], D[i, 1], D[i, 2], h[i],
+            p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2], r[i])
+        dist[i] = d
+        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+        pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
+        pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz

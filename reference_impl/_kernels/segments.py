@@ -17,6 +17,10 @@ from numba import njit, prange
 from .vec import clamp
 
 
+#: Below this ``sin^2`` of the angle between the axes the near-parallel formulation is used.
+NEAR_PARALLEL = 1e-2
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _unit_clamp(x):
     return min(max(x, 0.0), 1.0)
@@ -26,12 +30,11 @@ def _unit_clamp(x):
 def segment_params(d1x, d1y, d1z, d2x, d2y, d2z, rx, ry, rz):
     """Parameters ``(s, t)`` in [0, 1] of the closest points ``p1 + s d1`` and ``p2 + t d2``.
 
-    ``d1 = q1 - p1``, ``d2 = q2 - p2``, ``r = p1 - p2`` (Ericson 5.1.9 with the parallel branch).
-    Written with selects instead of branches (the branches of Ericson's version are data-dependent
-    and mispredict); every case gives the same parameters as the branching original: the
-    unconstrained ``s`` (0 for parallel segments), ``t`` for that ``s`` clamped, and ``s``
-    recomputed for the clamped ``t`` when ``t`` was clamped; zero-length segments reduce to
-    point-segment or point-point.
+    ``d1 = q1 - p1``, ``d2 = q2 - p2``, ``r = p1 - p2`` (Ericson 5.1.9). Written with selects instead
+    of branches (the branches of Ericson's version are data-dependent and mispredict): the
+    unconstrained ``s``, ``t`` for that ``s`` clamped, and ``s`` recomputed for the clamped ``t`` when
+    ``t`` was clamped; zero-length segments reduce to point-segment or point-point. Axes within
+    ``asin(sqrt(NEAR_PARALLEL))`` of parallel go to :func:`_near_parallel_params` instead.
     """
     a = d1x * d1x + d1y * d1y + d1z * d1z
     e = d2x * d2x + d2y * d2y + d2z * d2z
@@ -57,7 +60,56 @@ def segment_params(d1x, d1y, d1z, d2x, d2y, d2z, rx, ry, rz):
     t = t if e_ok else 0.0
     t = t if a_ok else _unit_clamp(f * inv_e)
     s = s if a_ok else 0.0
+    if a_ok and e_ok and denom <= NEAR_PARALLEL * a * e:
+        return _near_parallel_params(d1x, d1y, d1z, d2x, d2y, d2z, rx, ry, rz, a, e, b, c, f)
     return s, t
+
+
+@njit(cache=True, error_model="numpy")
+def _near_parallel_params(d1x, d1y, d1z, d2x, d2y, d2z, rx, ry, rz, a, e, b, c, f):
+    """Closest-point parameters of (nearly) parallel segments, accurate at any angle.
+
+    Ericson's formulas divide by ``a e - b^2 = a e sin^2``, whose rounding error grows like
+    eps / sin^2, and his parallel branch (any ``s``) misses the distance by up to length x sin. Here
+    the interior critical point uses ``v``, the part of ``d2`` perpendicular to ``d1`` formed as a
+    vector and orthogonalised twice, and the part ``r_perp`` of ``r`` perpendicular to ``d1``:
+    ``t = r_perp.v / v.v``, ``s = (b t - c) / a``; along the common perpendicular the distance error
+    stays ~eps. If that point
+    is outside the unit square (or the segments are exactly parallel) the minimum of the convex
+    squared distance is on an edge of the square: the least of the four end-point-to-segment
+    distances.
+    """
+    k = b / a
+    vx, vy, vz = d2x - k * d1x, d2y - k * d1y, d2z - k * d1z
+    # Re-orthogonalise: the rounding left along d1 would be multiplied by r's large part along d1.
+    k = (vx * d1x + vy * d1y + vz * d1z) / a
+    vx, vy, vz = vx - k * d1x, vy - k * d1y, vz - k * d1z
+    vv = vx * vx + vy * vy + vz * vz
+    if vv > 0.0:
+        k = c / a
+        t = ((rx - k * d1x) * vx + (ry - k * d1y) * vy + (rz - k * d1z) * vz) / vv
+        s = (b * t - c) / a
+        if s >= 0.0 and s <= 1.0 and t >= 0.0 and t <= 1.0:
+            return s, t
+    best_s = 0.0
+    best_t = 0.0
+    best = np.inf
+    for edge in range(4):
+        if edge == 0:
+            si, ti = 0.0, _unit_clamp(f / e)
+        elif edge == 1:
+            si, ti = 1.0, _unit_clamp((f + b) / e)
+        elif edge == 2:
+            si, ti = _unit_clamp(-c / a), 0.0
+        else:
+            si, ti = _unit_clamp((b - c) / a), 1.0
+        wx = rx + si * d1x - ti * d2x
+        wy = ry + si * d1y - ti * d2y
+        wz = rz + si * d1z - ti * d2z
+        dd = wx * wx + wy * wy + wz * wz
+        if dd < best:
+            best, best_s, best_t = dd, si, ti
+    return best_s, best_t
 
 
 @njit(cache=True)
@@ -99,10 +151,19 @@ def perpendicular_unit(vx, vy, vz):
         ox, oy, oz = -vz, 0.0, vx
     else:
         ox, oy, oz = -vy, vx, 0.0
-    n = np.sqrt(ox * ox + oy * oy + oz * oz)
-    if n == 0.0:
+    return unit3(ox, oy, oz)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def unit3(x, y, z):
+    """``v / |v|``, also for components whose squares would underflow (``(1, 0, 0)`` for zero)."""
+    m = max(abs(x), abs(y), abs(z))
+    if m == 0.0:
         return 1.0, 0.0, 0.0
-    return ox / n, oy / n, oz / n
+    if m < 1e-150 or m > 1e150:
+        x, y, z = x / m, y / m, z / m  # components in [-1, 1], no under/overflow when squared
+    inv = 1.0 / np.sqrt(x * x + y * y + z * z)
+    return x * inv, y * inv, z * inv
 
 
 @njit(cache=True)
@@ -113,30 +174,77 @@ def any_perpendicular(v, out):
 
 #: Closest points nearer than this (relative to the shapes' size) carry no usable direction.
 CONTACT_RELATIVE = 1e-10
+#: Below this relative distance the direction of the closest points is cleaned (see _contact_normal).
+CLEAN_RELATIVE = 1e-4
 
 
-@njit(cache=True, inline="always")
-def _contact_normal(cx, cy, cz, dist, d1x, d1y, d1z, d2x, d2y, d2z, scale):
+@njit(cache=True, inline="always", error_model="numpy")
+def _common_perpendicular(d1x, d1y, d1z, d2x, d2y, d2z, l1, l2, first):
+    """Unit vector perpendicular to both axes, made exactly perpendicular to the ``first`` one
+    (else the second) by projecting it out of ``d1 x d2``; perpendicular to that axis alone if the
+    axes are parallel.
+
+    ``d1 x d2`` has a direction error of ~eps / sin(angle) for nearly parallel axes, but after the
+    projection the error lies in the plane perpendicular to that axis, where it tilts the other axis
+    (of which only a sin(angle) part sticks out of the plane) by ~eps: accurate at any angle.
+    """
+    wx = d1y * d2z - d1z * d2y
+    wy = d1z * d2x - d1x * d2z
+    wz = d1x * d2y - d1y * d2x
+    if first:
+        ax, ay, az, la = d1x, d1y, d1z, l1
+    else:
+        ax, ay, az, la = d2x, d2y, d2z, l2
+    if la > 0.0:
+        k = (wx * ax + wy * ay + wz * az) / la
+        wx, wy, wz = wx - k * ax, wy - k * ay, wz - k * az
+    if wx != 0.0 or wy != 0.0 or wz != 0.0:
+        return unit3(wx, wy, wz)
+    if la > 0.0:
+        return perpendicular_unit(ax, ay, az)
+    if first:
+        return perpendicular_unit(d2x, d2y, d2z)
+    return perpendicular_unit(d1x, d1y, d1z)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _contact_normal(cx, cy, cz, dist, d1x, d1y, d1z, d2x, d2y, d2z, scale, s, t):
     """Unit normal from the first closest point to the second (``c`` = their difference).
 
-    When the axes (nearly) touch, ``c`` is rounding noise and the separating translation is taken
-    perpendicular to both axes (to the longer one if they are parallel or one is a point), oriented
-    along ``c`` where ``c`` is not zero.
+    Beyond ``CLEAN_RELATIVE`` of the size, ``c / |c|``. Nearer, rounding noise in ``c`` matters,
+    and ``c`` is exactly perpendicular to an axis whose closest point is interior (``0 < s < 1``):
+    with both interior the normal is the common perpendicular of the axes, oriented along ``c``; with
+    one interior the noise along that axis is projected out of ``c``. When the axes (nearly) touch,
+    ``c`` carries no direction and the separating translation is perpendicular to both axes (exactly
+    to the interior one), oriented along ``c`` where ``c`` is not zero.
     """
-    if dist > CONTACT_RELATIVE * scale:
-        return cx / dist, cy / dist, cz / dist
-    nx = d1y * d2z - d1z * d2y
-    ny = d1z * d2x - d1x * d2z
-    nz = d1x * d2y - d1y * d2x
-    nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+    if dist > CLEAN_RELATIVE * scale and dist > 1e-150:
+        # The common case: the direction of c is accurate to ~eps * scale / dist < 1e-11.
+        inv = 1.0 / dist
+        return cx * inv, cy * inv, cz * inv
     l1 = d1x * d1x + d1y * d1y + d1z * d1z
     l2 = d2x * d2x + d2y * d2y + d2z * d2z
-    if nn > 1e-12 * np.sqrt(l1 * l2) and nn > 0.0:
-        nx, ny, nz = nx / nn, ny / nn, nz / nn
-    elif l1 >= l2:
-        nx, ny, nz = perpendicular_unit(d1x, d1y, d1z)
-    else:
-        nx, ny, nz = perpendicular_unit(d2x, d2y, d2z)
+    s_in = s > 0.0 and s < 1.0 and l1 > 0.0
+    t_in = t > 0.0 and t < 1.0 and l2 > 0.0
+    first = l1 >= l2
+    if s_in and t_in:
+        nx, ny, nz = _common_perpendicular(d1x, d1y, d1z, d2x, d2y, d2z, l1, l2, first)
+        if nx * cx + ny * cy + nz * cz < 0.0:
+            return -nx, -ny, -nz
+        return nx, ny, nz
+    if t_in:
+        a = (cx * d2x + cy * d2y + cz * d2z) / l2
+        cx, cy, cz = cx - a * d2x, cy - a * d2y, cz - a * d2z
+        dist = np.sqrt(cx * cx + cy * cy + cz * cz)
+        first = False
+    elif s_in:
+        a = (cx * d1x + cy * d1y + cz * d1z) / l1
+        cx, cy, cz = cx - a * d1x, cy - a * d1y, cz - a * d1z
+        dist = np.sqrt(cx * cx + cy * cy + cz * cz)
+        first = True
+    if dist > CONTACT_RELATIVE * scale:
+        return unit3(cx, cy, cz)
+    nx, ny, nz = _common_perpendicular(d1x, d1y, d1z, d2x, d2y, d2z, l1, l2, first)
     if nx * cx + ny * cy + nz * cz < 0.0:
         return -nx, -ny, -nz
     return nx, ny, nz
@@ -159,8 +267,8 @@ def capsule_pair(p1x, p1y, p1z, q1x, q1y, q1z, r1, p2x, p2y, p2z, q2x, q2y, q2z,
     c2x, c2y, c2z = p2x + t * d2x, p2y + t * d2y, p2z + t * d2z
     cx, cy, cz = c2x - c1x, c2y - c1y, c2z - c1z
     dist = np.sqrt(cx * cx + cy * cy + cz * cz)
-    scale = np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z) + np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z) + r1 + r2
-    nx, ny, nz = _contact_normal(cx, cy, cz, dist, d1x, d1y, d1z, d2x, d2y, d2z, scale)
+    scale = abs(d1x) + abs(d1y) + abs(d1z) + abs(d2x) + abs(d2y) + abs(d2z) + r1 + r2
+    nx, ny, nz = _contact_normal(cx, cy, cz, dist, d1x, d1y, d1z, d2x, d2y, d2z, scale, s, t)
     return (dist - r1 - r2, nx, ny, nz, c1x + r1 * nx, c1y + r1 * ny, c1z + r1 * nz,
             c2x - r2 * nx, c2y - r2 * ny, c2z - r2 * nz)
 
@@ -231,8 +339,8 @@ def point_capsule_pair(cx, cy, cz, r1, p2x, p2y, p2z, q2x, q2y, q2z, r2):
     c2x, c2y, c2z = p2x + t * d2x, p2y + t * d2y, p2z + t * d2z
     vx, vy, vz = c2x - cx, c2y - cy, c2z - cz
     dist = np.sqrt(vx * vx + vy * vy + vz * vz)
-    scale = np.sqrt(e) + r1 + r2
-    nx, ny, nz = _contact_normal(vx, vy, vz, dist, 0.0, 0.0, 0.0, d2x, d2y, d2z, scale)
+    scale = abs(d2x) + abs(d2y) + abs(d2z) + r1 + r2
+    nx, ny, nz = _contact_normal(vx, vy, vz, dist, 0.0, 0.0, 0.0, d2x, d2y, d2z, scale, 0.0, t)
     return dist - r1 - r2, nx, ny, nz, c2x - r2 * nx, c2y - r2 * ny, c2z - r2 * nz
 
 
@@ -251,14 +359,31 @@ def sphere_capsule_batch(c1, r1, a2, b2, r2, flip, dist, p_sphere, p_capsule, no
         p_capsule[i, 0], p_capsule[i, 1], p_capsule[i, 2] = pbx, pby, pbz
 
 
+@njit(cache=True, parallel=True, error_model="numpy")
+def sphere_capsule_batch_parallel(c1, r1, a2, b2, r2, flip, dist, p_sphere, p_capsule, normal):
+    """Parallel :func:`sphere_capsule_batch` (``prange``)."""
+    sg = -1.0 if flip else 1.0
+    for i in prange(dist.shape[0]):
+        d, nx, ny, nz, pbx, pby, pbz = point_capsule_pair(
+            c1[i, 0], c1[i, 1], c1[i, 2], r1[i], a2[i, 0], a2[i, 1], a2[i, 2], b2[i, 0], b2[i, 1], b2[i, 2], r2[i])
+        dist[i] = d
+        normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
+        p_sphere[i, 0] = c1[i, 0] + r1[i] * nx
+        p_sphere[i, 1] = c1[i, 1] + r1[i] * ny
+        p_sphere[i, 2] = c1[i, 2] + r1[i] * nz
+        p_capsule[i, 0], p_capsule[i, 1], p_capsule[i, 2] = pbx, pby, pbz
+
+
 @njit(cache=True, inline="always")
 def sphere_pair(c1x, c1y, c1z, r1, c2x, c2y, c2z, r2):
     """Sphere-sphere on scalars: ``(distance, nx, ny, nz)``; the normal is (1, 0, 0) for equal centres."""
     cx, cy, cz = c2x - c1x, c2y - c1y, c2z - c1z
     dist = np.sqrt(cx * cx + cy * cy + cz * cz)
-    if dist > 1e-300:
-        return dist - r1 - r2, cx / dist, cy / dist, cz / dist
-    return dist - r1 - r2, 1.0, 0.0, 0.0
+    if dist > 1e-150:
+        inv = 1.0 / dist
+        return dist - r1 - r2, cx * inv, cy * inv, cz * inv
+    nx, ny, nz = unit3(cx, cy, cz)
+    return dist - r1 - r2, nx, ny, nz
 
 
 @njit(cache=True)

@@ -1,4 +1,4 @@
-"""Benchmark fixtures: seeded batches per pair type (built once per session)."""
+"""Benchmark fixtures: seeded batches per pair type, built once per session (coal peers: peers.py)."""
 
 import numpy as np
 import pytest
@@ -35,7 +35,7 @@ def body_sized_batch(kind, n, rng):
 
 @pytest.fixture(scope="session")
 def pair_batches():
-    """Seeded batches per pair type; 100 000 pairs, fewer for the slow two-ellipsoid pairs."""
+    """Seeded batches per pair type: ``get(kind_a, kind_b, n)``."""
     cache = {}
 
     def get(kind_a, kind_b, n):
@@ -43,6 +43,24 @@ def pair_batches():
         if key not in cache:
             rng = np.random.default_rng(abs(hash(key)) % 2**32)
             cache[key] = (body_sized_batch(kind_a, n, rng), body_sized_batch(kind_b, n, rng))
+        return cache[key]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def split_batches(pair_batches):
+    """``get(kind_a, kind_b, n, which)``: the separated or penetrating pairs of a larger batch."""
+    cache = {}
+
+    def get(kind_a, kind_b, n, which):
+        key = (kind_a, kind_b, n, which)
+        if key not in cache:
+            A, B = pair_batches(kind_a, kind_b, 4 * n)
+            d = ri.signed_distance(A, B).distance
+            keep = {"separated": d > 0, "penetrating": d < 0, "shallow": (d < 0) & (d > -0.02)}[which]
+            idx = np.nonzero(keep)[0][:n]
+            cache[key] = (A[idx], B[idx])
         return cache[key]
 
     return get

@@ -1,80 +1,129 @@
 """Batch kernels per pair type next to coal's per-call distance on the same pairs, same run.
 
-`make bench` runs these; each benchmark stores ns/pair of the kernel and of coal in extra_info.
+`make bench` runs these. Every benchmark stores in ``extra_info``: ``pairs``, ``ns_per_pair``
+(median round), ``ns_per_pair_min`` (best round), and where coal has a peer ``coal_ns_per_call``
+(best of 3 loops over ``coal.distance``, one Python call per pair) with ``ratio_to_coal``
+(kernel best / coal per call: the number to track across machines) and ``speedup_vs_coal``.
+Elliptical capsules are compared with coal's ``Convex`` of a fine tessellation (see conftest).
+JIT compilation happens before timing; everything is single-threaded except the ``parallel``
+groups.
 """
-
-import time
 
 import numpy as np
 import pytest
 
 import reference_impl as ri
+from reference_impl.distance import pack_volumes, signed_distance_indexed
+
+from peers import COAL_HULL_SAMPLE, COAL_SAMPLE, coal_geometry, coal_ns_per_call, coal_pairs, uses_hull
 
 coal = pytest.importorskip("coal")
 
 BATCH = 100_000
 #: Two-ellipsoid pairs run the Newton search; a smaller batch keeps a round short.
-SLOW_BATCH = 5_000
-COAL_SAMPLE = 2_000
+SLOW_BATCH = 2_000
+#: Separated / penetrating subsets of the elliptical-capsule-capsule pairs.
+SPLIT_BATCH = 20_000
+PAIR_IDS = ["-".join(p) for p in ri.PAIR_KINDS]
+PAPER_KINDS = [p for p in ri.PAIR_KINDS if ri.paper.supports(*p)]
 
 
-def _coal_shape(shape):
-    """coal geometry and transform of one of our primitives (None if coal has no such primitive)."""
-    T = coal.Transform3s()
-    if isinstance(shape, ri.Sphere):
-        T.setTranslation(np.asarray(shape.center))
-        return coal.Sphere(float(shape.radius)), T
-    if isinstance(shape, ri.Capsule):
-        a, b = np.asarray(shape.a), np.asarray(shape.b)
-        axis = b - a
-        length = np.linalg.norm(axis)
-        if length == 0:
-            T.setTranslation(a)
-            return coal.Sphere(float(shape.radius)), T
-        z = axis / length
-        x = np.cross(z, [1.0, 0, 0] if abs(z[0]) < 0.9 else [0, 1.0, 0])
-        x /= np.linalg.norm(x)
-        T.setRotation(np.column_stack([x, np.cross(z, x), z]))
-        T.setTranslation(0.5 * (a + b))
-        return coal.Capsule(float(shape.radius), float(length)), T
-    if isinstance(shape, ri.Ellipsoid):
-        T.setRotation(np.asarray(shape.rotation))
-        T.setTranslation(np.asarray(shape.center))
-        return coal.Ellipsoid(*map(float, shape.semi_axes)), T
-    return None
+def _two_ellipsoids(kind_a, kind_b):
+    return kind_a in ("ellipsoid", "elliptical_capsule") and kind_b in ("ellipsoid", "elliptical_capsule")
 
 
-def coal_ns_per_pair(A, B, n):
-    pairs = [(_coal_shape(A[i]), _coal_shape(B[i])) for i in range(n)]
-    if any(p is None or q is None for p, q in pairs):
-        return None
-    req = coal.DistanceRequest()
-    t0 = time.perf_counter()
-    for (ga, ta), (gb, tb) in pairs:
-        coal.distance(ga, ta, gb, tb, req, coal.DistanceResult())
-    return (time.perf_counter() - t0) / n * 1e9
+def _record(benchmark, n, A=None, B=None, peer_sample=None):
+    stats = benchmark.stats.stats
+    ns, ns_min = stats.median / n * 1e9, stats.min / n * 1e9
+    info = dict(pairs=n, ns_per_pair=ns, ns_per_pair_min=ns_min)
+    if A is not None:
+        hull = uses_hull(A.kind, B.kind)
+        sample = peer_sample or (COAL_HULL_SAMPLE if hull else COAL_SAMPLE)
+        peer = coal_ns_per_call(coal_pairs(A, B, sample))
+        info.update(coal_ns_per_call=peer, coal_geometry="Convex (fine tessellation)" if hull else "primitives",
+                    ratio_to_coal=ns_min / peer, speedup_vs_coal=peer / ns_min)
+    benchmark.extra_info.update(info)
 
 
-@pytest.mark.parametrize("kind_a,kind_b", ri.PAIR_KINDS, ids=["-".join(p) for p in ri.PAIR_KINDS])
+@pytest.mark.parametrize("kind_a,kind_b", ri.PAIR_KINDS, ids=PAIR_IDS)
 def test_exact_batch(benchmark, pair_batches, kind_a, kind_b):
-    n = SLOW_BATCH if kind_a in ("ellipsoid", "elliptical_capsule") else BATCH
+    n = SLOW_BATCH if _two_ellipsoids(kind_a, kind_b) else BATCH
     A, B = pair_batches(kind_a, kind_b, n)
     ri.signed_distance(A[:4], B[:4])  # compile before timing
     benchmark.group = f"exact {kind_a}-{kind_b}"
-    result = benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=3, iterations=1)
+    result = benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=5, iterations=1)
     assert np.all(np.isfinite(result.distance))
-    ns = benchmark.stats.stats.median / n * 1e9
-    peer = coal_ns_per_pair(A, B, min(COAL_SAMPLE, n))
-    benchmark.extra_info.update(
-        pairs=n, ns_per_pair=ns, coal_ns_per_pair=peer, speedup_vs_coal=None if peer is None else peer / ns
-    )
+    _record(benchmark, n, A, B)
 
 
-@pytest.mark.parametrize("kind_a,kind_b", [p for p in ri.PAIR_KINDS if ri.paper.supports(*p)],
-                         ids=["-".join(p) for p in ri.PAIR_KINDS if ri.paper.supports(*p)])
+@pytest.mark.parametrize("which", ["separated", "penetrating", "shallow"])
+@pytest.mark.parametrize("kind_a,kind_b", [("capsule", "elliptical_capsule"), ("capsule", "ellipsoid")],
+                         ids=["capsule-elliptical_capsule", "capsule-ellipsoid"])
+def test_exact_split(benchmark, split_batches, kind_a, kind_b, which):
+    """Separated pairs take the certified fast path; penetrating ones may need the full search
+    ("shallow": depth below 2 cm, the typical self-collision)."""
+    A, B = split_batches(kind_a, kind_b, SPLIT_BATCH, which)
+    ri.signed_distance(A[:4], B[:4])
+    benchmark.group = f"exact {kind_a}-{kind_b} {which}"
+    benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=5, iterations=1)
+    _record(benchmark, len(A), A, B)
+
+
+@pytest.mark.parametrize("kind_a,kind_b", [("capsule", "capsule"), ("capsule", "elliptical_capsule")],
+                         ids=["capsule-capsule", "capsule-elliptical_capsule"])
+def test_exact_parallel(benchmark, pair_batches, kind_a, kind_b):
+    """The opt-in multi-core kernels (``parallel=True``), reported apart from the single-thread ones."""
+    A, B = pair_batches(kind_a, kind_b, BATCH)
+    ri.signed_distance(A[:4], B[:4], parallel=True)
+    benchmark.group = f"exact {kind_a}-{kind_b} parallel"
+    benchmark.pedantic(ri.signed_distance, args=(A, B), kwargs={"parallel": True}, rounds=5, iterations=1)
+    _record(benchmark, BATCH)
+    benchmark.extra_info["threads"] = int(__import__("numba").get_num_threads())
+
+
+@pytest.mark.parametrize("kind_a,kind_b", PAPER_KINDS, ids=["-".join(p) for p in PAPER_KINDS])
 def test_paper_batch(benchmark, pair_batches, kind_a, kind_b):
     A, B = pair_batches(kind_a, kind_b, BATCH)
     ri.paper.signed_distance(A[:4], B[:4])
     benchmark.group = f"paper {kind_a}-{kind_b}"
-    benchmark.pedantic(ri.paper.signed_distance, args=(A, B), rounds=3, iterations=1)
-    benchmark.extra_info.update(pairs=BATCH, ns_per_pair=benchmark.stats.stats.median / BATCH * 1e9)
+    benchmark.pedantic(ri.paper.signed_distance, args=(A, B), rounds=5, iterations=1)
+    _record(benchmark, BATCH)
+
+
+# -- all the humanoid's collision pairs of one posture, in one call ---------------------------------
+
+
+@pytest.fixture(scope="module")
+def posture():
+    """The humanoid's volumes in one posture (arms raised forward and crossing, legs apart)."""
+    humanoid = pytest.importorskip("scabench.humanoid.model")
+    from scabench.humanoid.volumes import shape_batch, volume_poses
+
+    model = humanoid.load_humanoid()
+    q = model.zero_posture()
+    for name, deg in (("left_shoulder_flexion", 40.0), ("right_shoulder_flexion", 25.0),
+                      ("left_shoulder_abduction", -20.0), ("right_elbow", 70.0), ("left_elbow", 30.0),
+                      ("waist_rotation", 10.0)):
+        q[model.dof_index(name)] = np.radians(deg)
+    q = model.clip_to_limits(q)
+    poses = volume_poses(model, q)
+    shapes = [shape_batch(poses, [i])[0] for i in range(len(poses.names))]
+    pairs = np.asarray(model.pairs, dtype=np.int64)
+    return shapes, pack_volumes(*shapes), pairs[:, 0].copy(), pairs[:, 1].copy()
+
+
+def test_posture_one_call(benchmark, posture):
+    shapes, volumes, ia, ib = posture
+    res = signed_distance_indexed(volumes, ia, ib)
+    for k in range(len(ia)):  # the one-call result is the pairwise one
+        assert abs(res.distance[k] - ri.signed_distance(shapes[ia[k]], shapes[ib[k]]).distance) <= 1e-12
+    benchmark.group = "posture: all collision pairs, one call"
+    benchmark.pedantic(signed_distance_indexed, args=(volumes, ia, ib), rounds=30, iterations=50)
+    stats = benchmark.stats.stats
+    prepared = [(*coal_geometry(shapes[i]), *coal_geometry(shapes[j])) for i, j in zip(ia, ib)]
+    peer = coal_ns_per_call(prepared, repeats=20) * len(ia) / 1e3
+    us, us_min = stats.median * 1e6, stats.min * 1e6
+    kinds = sorted({"-".join(sorted((shapes[i].kind, shapes[j].kind))) for i, j in zip(ia, ib)})
+    benchmark.extra_info.update(pairs=len(ia), us_per_posture=us, us_per_posture_min=us_min,
+                                coal_us_per_posture=peer, ratio_to_coal=us_min / peer, speedup_vs_coal=peer / us_min,
+                                pair_kinds=kinds, coal_geometry="primitives; elliptical capsules as Convex (fine)")
