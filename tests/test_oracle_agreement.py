@@ -38,18 +38,6 @@ def pair_tolerance(A, B) -> np.ndarray:
     return KERNEL_TOL * np.maximum(1.0, np.maximum(shape_size(A), shape_size(B)) / 0.5)
 
 
-#: Known limitation, measured: with two ellipsoids (ellipsoid / elliptical-capsule pairs) the optimal
-#: direction comes from a Newton search, not from bracketed secular roots, and near contact or with the
-#: bodies on each other's axes it is resolved to ~1e-8 rad, so the witness points match
-#: ``distance * normal`` to ~1e-8 m while the distance itself stays within 1e-9 m.
-TWO_ELLIPSOID_WITNESS_FACTOR = 10.0
-
-
-def witness_factor(A, B) -> float:
-    elliptic = ("ellipsoid", "elliptical_capsule")
-    return TWO_ELLIPSOID_WITNESS_FACTOR if (A.kind in elliptic and B.kind in elliptic) else 1.0
-
-
 def check_against_oracle(A, B, res, d_oracle, n_oracle, recipe, label: str) -> list[str]:
     """All agreement checks for one batch; returns human-readable failures (empty if all pass)."""
     n = len(d_oracle)
@@ -79,7 +67,7 @@ def check_against_oracle(A, B, res, d_oracle, n_oracle, recipe, label: str) -> l
     report("|d - d_oracle|", np.abs(d - d_oracle), tol)
     report("| |normal| - 1 |", np.abs(np.linalg.norm(nrm, axis=1) - 1.0), np.full(n, 1e-12))
     report("|point_b - point_a - d normal|", np.linalg.norm(pb - pa - d[:, None] * nrm, axis=1),
-           tol * witness_factor(A, B))
+           tol)
     report("point_a off A's surface", surface_residual(A, pa), tol)
     report("point_b off B's surface", surface_residual(B, pb), tol)
     unit = nrm / np.maximum(np.linalg.norm(nrm, axis=1), 1e-300)[:, None]

@@ -39,11 +39,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .branch_bound import branch_and_bound
 from .normal_feet import MAX_FEET, normal_feet
 from .vec import cross3, dot3, norm3
 
 #: Samples per kink circle for the two-ellipsoid search.
 CIRCLE_SAMPLES = 48
+#: Tolerance of the two-ellipsoid global certificate, relative to the size of the pair.
+CERTIFICATE_TOL = 1e-12
+#: The polish searches a kink circle when the direction is within this angle (rad) of it.
+KINK_POLISH_SINE = 1e-3
 
 
 @njit(cache=True)
@@ -314,6 +319,8 @@ def riemannian_newton(u0, w, L, ne, u_out):
         scale += np.sqrt(L[e, 0, 0] ** 2 + L[e, 1, 1] ** 2 + L[e, 2, 2] ** 2 + L[e, 0, 1] ** 2
                          + L[e, 1, 0] ** 2 + L[e, 0, 2] ** 2 + L[e, 2, 0] ** 2 + L[e, 1, 2] ** 2
                          + L[e, 2, 1] ** 2)
+    V = np.empty((2, 2))
+    lam = np.empty(2)
     val = _region_value(u, w, L, ne)
     for _ in range(60):
         val = _region_grad_hess(u, w, L, ne, g, H)
@@ -328,16 +335,27 @@ def riemannian_newton(u0, w, L, ne, u_out):
         h11 = dot3(e1, He1) - ug
         h12 = dot3(e1, He2)
         h22 = dot3(e2, He2) - ug
-        det = h11 * h22 - h12 * h12
-        if h11 > 0.0 and det > 1e-14 * (h11 * h11 + h22 * h22):
-            x1 = -(h22 * g1 - h12 * g2) / det
-            x2 = -(-h12 * g1 + h11 * g2) / det
-        else:
+        # Newton step through the eigenvalues of the Riemannian Hessian; a (near) zero eigenvalue is a
+        # flat direction (a ring of minima on a body of revolution), where the step is left out, as
+        # the value cannot resolve it but the gradient across the ring still can.
+        _sym2_eig(h11, h12, h22, V, lam)
+        top = max(abs(lam[0]), abs(lam[1]))
+        newton = lam[1] > -1e-12 * top and lam[0] > 0.0
+        if newton:
+            x1 = 0.0
+            x2 = 0.0
+            for q in range(2):
+                gq = V[0, q] * g1 + V[1, q] * g2
+                if lam[q] > 1e-9 * top:
+                    x1 -= gq / lam[q] * V[0, q]
+                    x2 -= gq / lam[q] * V[1, q]
+                elif abs(gq) > 1e-8 * scale:
+                    newton = False  # flat but sloping: not near a minimum yet
+        if not newton:
             x1 = -g1 / scale
             x2 = -g2 / scale
         step = 1.0
         improved = False
-        newton = h11 > 0.0 and det > 1e-14 * (h11 * h11 + h22 * h22)
         for _ls in range(40):
             cand = u + step * (x1 * e1 + x2 * e2)
             cand /= norm3(cand)
@@ -415,7 +433,8 @@ def _circle_newton(theta, lo, hi, e1, e2, c, r, L, ne, S, k, j):
             break
         v_old = _circle_value(theta, e1, e2, c, r, L, ne, S, k)
         v_new = _circle_value(nxt, e1, e2, c, r, L, ne, S, k)
-        if v_new > v_old + 4e-16 * (scale + abs(v_old)):
+        # A tiny step is below what the value resolves (its change is the step squared): trust f2 > 0.
+        if v_new > v_old + 4e-16 * (scale + abs(v_old)) and abs(nxt - theta) > 1e-7:
             break
         if abs(nxt - theta) < 1e-16:
             theta = nxt
@@ -515,17 +534,91 @@ def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
         riemannian_newton(u0, w, L, 2, u)
         best = _consider(u, c, r, L, 2, S, k, best, ubest)
         best = _consider(u0, c, r, L, 2, S, k, best, ubest)
-    # Also polish the best direction in every region: a start may have converged across a kink.
+    best = _polish(c, r, L, 2, S, k, best, ubest)
+    for j in range(k):
+        best = _circle_search(c, r, L, 2, S, k, j, best, ubest)
+    if k == 2:
+        best = _kink_points(c, r, L, 2, S, best, ubest)
+    # The starts are heuristics when the bodies penetrate: certify the global minimum, then polish
+    # the direction in its basin (the certificate gets the value, Newton the last bits).
+    scale = norm3(c) + r
+    for e in range(2):
+        scale += D[e, 0] + D[e, 1] + D[e, 2]
+    for j in range(k):
+        scale += norm3(S[j])
+    best, _certified = branch_and_bound(c, r, L, 2, S, k, best, ubest, CERTIFICATE_TOL * scale)
+    best = _polish(c, r, L, 2, S, k, best, ubest)
+    return _settle(c, r, L, 2, S, k, best, ubest, 8e-16 * scale)
+
+
+@njit(cache=True)
+def _settle(c, r, L, ne, S, k, best, ubest, tie):
+    """Make ``ubest`` a stationary point of its own stratum.
+
+    Near the minimum the value no longer resolves the direction (the error is squared), so a
+    candidate of equal value to the last bits may be ~1e-8 rad off, which shows in the witness
+    points. A final Newton run in the stratum of ``ubest`` is accepted whenever its value ties.
+    """
+    u = np.empty(3)
+    w = np.empty(3)
+    near = -1
+    for j in range(k):
+        if abs(dot3(S[j], ubest)) <= 1e-7 * norm3(S[j]):
+            near = j
+    if near < 0:
+        for i in range(3):
+            w[i] = c[i]
+        for j in range(k):
+            w += (1.0 if dot3(S[j], ubest) >= 0.0 else -1.0) * S[j]
+        riemannian_newton(ubest.copy(), w, L, ne, u)
+        consistent = True
+        for j in range(k):
+            if dot3(S[j], u) * dot3(S[j], ubest) < 0.0:
+                consistent = False
+        h = support_value(u, c, r, L, ne, S, k)
+        if consistent and h <= best + tie:
+            for i in range(3):
+                ubest[i] = u[i]
+            best = min(best, h)
+        return best
+    e1 = np.empty(3)
+    e2 = np.empty(3)
+    _plane_basis(S[near], ubest, e1, e2)
+    th = _circle_newton(0.0, -1e-4, 1e-4, e1, e2, c, r, L, ne, S, k, near)
+    u = np.cos(th) * e1 + np.sin(th) * e2
+    h = support_value(u, c, r, L, ne, S, k)
+    if h <= best + tie:
+        for i in range(3):
+            ubest[i] = u[i]
+        best = min(best, h)
+    return best
+
+
+@njit(cache=True)
+def _polish(c, r, L, ne, S, k, best, ubest):
+    """Newton steps from ``ubest`` in every region and along every kink circle it is near (a start
+    may have converged across a kink, and a certified direction is only near the minimiser)."""
+    u = np.empty(3)
+    w = np.empty(3)
+    start = ubest.copy()
     for mask in range(1 << k):
         for i in range(3):
             w[i] = c[i]
         for j in range(k):
             sg = 1.0 if (mask >> j) & 1 == 0 else -1.0
             w += sg * S[j]
-        riemannian_newton(ubest.copy(), w, L, 2, u)
-        best = _consider(u, c, r, L, 2, S, k, best, ubest)
+        riemannian_newton(start, w, L, ne, u)
+        best = _consider(u, c, r, L, ne, S, k, best, ubest)
+    e1 = np.empty(3)
+    e2 = np.empty(3)
     for j in range(k):
-        best = _circle_search(c, r, L, 2, S, k, j, best, ubest)
-    if k == 2:
-        best = _kink_points(c, r, L, 2, S, best, ubest)
+        if abs(dot3(S[j], ubest)) > KINK_POLISH_SINE * norm3(S[j]):
+            continue
+        # e1 is ubest projected on the circle, so the minimiser is near theta = 0.
+        _plane_basis(S[j], ubest, e1, e2)
+        lo, hi = -KINK_POLISH_SINE, KINK_POLISH_SINE
+        th = _golden_refine(lo, hi, e1, e2, c, r, L, ne, S, k)
+        th = _circle_newton(th, lo, hi, e1, e2, c, r, L, ne, S, k, j)
+        u = np.cos(th) * e1 + np.sin(th) * e2
+        best = _consider(u, c, r, L, ne, S, k, best, ubest)
     return best
