@@ -38,7 +38,7 @@ from .backends import get_backend
 from .backends.base import NoSignedDistance, Unsupported
 from .found import save_found_case
 from .strategies import pairs
-from .watchdog import DEFAULT_CALL_TIMEOUT_S, QueryFailure, RemoteBackend, check_call_timeout
+from .watchdog import DEFAULT_CALL_TIMEOUT_S, QueryFailure, RemoteBackend, check_call_timeout, warm_up
 
 __all__ = ["HuntResult", "hunt_pair", "error_of", "DEFAULT_TIME_LIMIT_S", "MAX_QUERY_FAILURES", "SEARCH_SHARE"]
 
@@ -193,15 +193,8 @@ def hunt_pair(backend_name: str, pair: tuple[str, str], budget: int = 200, seed:
             backend.close()
 
 
-def _warm_up(backend, pair) -> None:
-    """JIT compilation of the reference and the backend's first call stay out of the time limit."""
-    from .watchdog import warm_up
-
-    warm_up(backend, pair)
-
-
 def _hunt(backend, pair, budget, seed, save, found_dir, time_limit_s, call_timeout_s) -> HuntResult:
-    _warm_up(backend, pair)
+    warm_up(backend, pair)  # JIT compilation and the library's first call stay out of the time limit
     started = time.monotonic()
     queries = _Queries(backend, started + SEARCH_SHARE * time_limit_s, started + time_limit_s)
     worst = {"err": 0.0, "ref": np.nan, "dist": np.nan, "a": None, "b": None}

@@ -23,6 +23,8 @@ shape = st.one_of(capsule, sphere)
 # mujoco-hull is left out: it compiles a model per new pair of meshes (~30 ms), too slow for a
 # property search; its deep-penetration behaviour is characterised in test_backend_mujoco.py.
 HULLS = ["fcl-hull@coarse", "coal-hull@coarse"]
+#: Agreement of the analytic capsule paths with the closed form (metres): rounding of 25 cm values.
+ANALYTIC_ATOL_M = 1e-11
 
 
 def _backend(name):
@@ -56,5 +58,7 @@ def test_analytic_peers_are_exact_and_symmetric_on_capsules(name, A, B):
     if not hasattr(ab, "distance"):  # fcl-unsigned on penetrating non-capsule pairs: flagged
         assert ab.code == "unsigned_sentinel" and closed_form(A, B) < 0
         return
-    assert ab.distance == pytest.approx(closed_form(A, B), abs=1e-12)
-    assert ab.distance == pytest.approx(ba.distance, abs=1e-12)
+    # exact up to rounding; FCL's segment-segment routine loses a few digits on nearly parallel
+    # segments (measured: 1e-12 m on overlapping 25 cm capsules skewed by 1e-12 m)
+    assert ab.distance == pytest.approx(closed_form(A, B), abs=ANALYTIC_ATOL_M)
+    assert ab.distance == pytest.approx(ba.distance, abs=ANALYTIC_ATOL_M)
