@@ -313,7 +313,7 @@ def _cmd_run(args) -> int:
     from .report import run_suite
 
     out = run_suite(args.out, args.name, quick=args.quick, seed=args.seed, resume=args.resume, force=args.force,
-                    workers=args.workers, progress=not args.no_progress, argv=["scabench"] + sys.argv[1:])
+                    workers=args.workers, progress=not args.no_progress)
     print(f"wrote {out / 'report.md'} and {out / 'report.html'}")
     return 0
 

@@ -159,7 +159,9 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
                                   "counterexamples are in `found/`."),
         ("Dance case study", dance_t, "Metrics measured with the exact model after each variant's correction; "
                                       "jerk is the third difference of the joint angles at the clip's rate (not "
-                                      "resampled)."),
+                                      "resampled)." if clips else
+                                      "Not run: no clip was found. The Skipped table says where the clips were "
+                                      "looked for; see the README's data section."),
         ("Performance (same run)", perf, "Batch kernels (ns per pair) next to coal's per-call distance through "
                                          "the adapter, measured in one process."),
         ("Skipped", skipped, None),

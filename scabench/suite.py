@@ -71,13 +71,17 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
     """Per-pair time of the batch kernels and of coal's per-call distance, in one process.
 
     Returns one row per pair type: ``kernel_ns_per_pair``, ``paper_ns_per_pair`` (where defined),
-    ``coal_ns_per_pair`` (coal primitives; None where coal has no primitive) and their ratio.
+    ``coal_ns_per_pair`` (coal primitives; None where coal has no primitive or is not installed) and
+    their ratio.
     """
-    from .backends import get_backend
+    from .backends import BackendUnavailable, get_backend
     from .strategies import SIZE_MAX
 
     rng = np.random.default_rng(seed)
-    coal = get_backend("coal")
+    try:
+        coal = get_backend("coal")
+    except BackendUnavailable:  # the kernels are still timed; coal's columns stay empty
+        coal = None
     rows = []
     for kind_a, kind_b in ri.PAIR_KINDS:
         n = pairs // 10 if "ellipsoid" in kind_a or "elliptical" in kind_a else pairs
@@ -94,7 +98,7 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
             ri.paper.signed_distance(A, B)
             paper = (time.perf_counter() - t0) / n * 1e9
         peer = None
-        if coal.supports(kind_a, kind_b):
+        if coal is not None and coal.supports(kind_a, kind_b):
             from .backends.coal_backend import time_raw_distance
 
             peer = time_raw_distance([(A[i], B[i]) for i in range(min(1000, n))]) * 1e9
