@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export HYPOTHESIS_PROFILE ?= $(if $(CI),ci,dev)
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test test-slow lint report bench bench-check bench-baseline clean
+.PHONY: help setup test test-slow lint report bench bench-check bench-check-quick bench-baseline clean
 
 help: ## List the targets
 	@grep -hE '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-15s\033[0m %s\n", $$1, $$2}'
@@ -34,6 +34,16 @@ report: setup ## Run the default suite and write reports/latest/
 
 bench: setup ## Run the pytest-benchmark benchmarks and write JSON to .benchmarks/
 	$(BIN)/python -m pytest -q tests/benchmarks --benchmark-enable --benchmark-json=.benchmarks/latest.json
+
+bench-check: setup ## Run the benchmarks and fail if a kernel/coal ratio worsened by >25% vs the baseline
+	$(BIN)/python -m scabench.benchcheck check --json .benchmarks/check.json
+
+bench-check-quick: setup ## The quick check CI runs after the tests (smaller batches, fewer rounds)
+	$(BIN)/python -m scabench.benchcheck check --quick
+
+bench-baseline: setup ## Refresh tests/benchmarks/baseline.json (full and quick ratios) on purpose
+	$(BIN)/python -m scabench.benchcheck baseline
+	$(BIN)/python -m scabench.benchcheck baseline --quick
 
 clean: ## Remove caches (keeps .venv)
 	rm -rf .pytest_cache .hypothesis .ruff_cache .benchmarks

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import reference_impl as ri
+from reference_impl.distance import pack_volumes
 
 
 def random_rotations(rng, n):
@@ -64,3 +65,22 @@ def split_batches(pair_batches):
         return cache[key]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def posture():
+    """The humanoid's volumes in one posture (arms raised forward and crossing, legs apart)."""
+    humanoid = pytest.importorskip("scabench.humanoid.model")
+    from scabench.humanoid.volumes import shape_batch, volume_poses
+
+    model = humanoid.load_humanoid()
+    q = model.zero_posture()
+    for name, deg in (("left_shoulder_flexion", 40.0), ("right_shoulder_flexion", 25.0),
+                      ("left_shoulder_abduction", -20.0), ("right_elbow", 70.0), ("left_elbow", 30.0),
+                      ("waist_rotation", 10.0)):
+        q[model.dof_index(name)] = np.radians(deg)
+    q = model.clip_to_limits(q)
+    poses = volume_poses(model, q)
+    shapes = [shape_batch(poses, [i])[0] for i in range(len(poses.names))]
+    pairs = np.asarray(model.pairs, dtype=np.int64)
+    return shapes, pack_volumes(*shapes), pairs[:, 0].copy(), pairs[:, 1].copy()

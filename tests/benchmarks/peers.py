@@ -9,6 +9,7 @@ rings per cap), built here directly (that module also measures each mesh's Hausd
 costs ~50 ms a shape and is not what is being timed).
 """
 
+import os
 import time
 
 import numpy as np
@@ -17,7 +18,8 @@ import reference_impl as ri
 
 #: Pairs timed for the coal peer (per-call Python loop) of primitive pairs / of pairs with a hull.
 COAL_SAMPLE = 2_000
-COAL_HULL_SAMPLE = 200
+#: Hulls are slow to build (scipy ConvexHull per shape); the quick run (CI) builds fewer.
+COAL_HULL_SAMPLE = 100 if os.environ.get("SCABENCH_BENCH_QUICK", "") not in ("", "0") else 200
 #: Tessellation of the hulls ("fine": vertices per ring, rings per half-ellipsoid cap).
 HULL_AROUND = 48
 HULL_RINGS = 12

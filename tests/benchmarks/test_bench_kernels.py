@@ -9,27 +9,49 @@ JIT compilation happens before timing; everything is single-threaded except the 
 groups.
 """
 
+import os
+
 import numpy as np
 import pytest
+from peers import COAL_HULL_SAMPLE, COAL_SAMPLE, coal_geometry, coal_ns_per_call, coal_pairs, uses_hull
 
 import reference_impl as ri
-from reference_impl.distance import pack_volumes, signed_distance_indexed
-
-from peers import COAL_HULL_SAMPLE, COAL_SAMPLE, coal_geometry, coal_ns_per_call, coal_pairs, uses_hull
+from reference_impl.distance import signed_distance_indexed
 
 coal = pytest.importorskip("coal")
 
+#: ``SCABENCH_BENCH_QUICK=1`` (``make bench-check-quick``, CI): smaller batches and fewer rounds.
+QUICK = os.environ.get("SCABENCH_BENCH_QUICK", "") not in ("", "0")
 BATCH = 100_000
-#: Two-ellipsoid pairs run the Newton search; a smaller batch keeps a round short.
-SLOW_BATCH = 2_000
+#: Pairs with an ellipsoid against a sphere or capsule (about 0.3 us a pair).
+ONE_ELLIPSOID_BATCH = 20_000 if QUICK else BATCH
+#: Two-ellipsoid pairs run the branch and bound; a smaller batch keeps a round short.
+SLOW_BATCH = 200 if QUICK else 2_000
 #: Separated / penetrating subsets of the elliptical-capsule-capsule pairs.
-SPLIT_BATCH = 20_000
+SPLIT_BATCH = 5_000 if QUICK else 20_000
+#: Rounds (the best one is what the ratios use): many for the cheap round-shape batches.
+ROUNDS_CHEAP = 20
+ROUNDS = 3 if QUICK else 5
 PAIR_IDS = ["-".join(p) for p in ri.PAIR_KINDS]
 PAPER_KINDS = [p for p in ri.PAIR_KINDS if ri.paper.supports(*p)]
 
 
 def _two_ellipsoids(kind_a, kind_b):
     return kind_a in ("ellipsoid", "elliptical_capsule") and kind_b in ("ellipsoid", "elliptical_capsule")
+
+
+def _round_kinds(kind_a, kind_b):
+    return kind_a in ("sphere", "capsule") and kind_b in ("sphere", "capsule")
+
+
+def _batch(kind_a, kind_b):
+    if _two_ellipsoids(kind_a, kind_b):
+        return SLOW_BATCH
+    return BATCH if _round_kinds(kind_a, kind_b) else ONE_ELLIPSOID_BATCH
+
+
+def _rounds(kind_a, kind_b):
+    return ROUNDS_CHEAP if _round_kinds(kind_a, kind_b) else ROUNDS
 
 
 def _record(benchmark, n, A=None, B=None, peer_sample=None):
@@ -47,11 +69,12 @@ def _record(benchmark, n, A=None, B=None, peer_sample=None):
 
 @pytest.mark.parametrize("kind_a,kind_b", ri.PAIR_KINDS, ids=PAIR_IDS)
 def test_exact_batch(benchmark, pair_batches, kind_a, kind_b):
-    n = SLOW_BATCH if _two_ellipsoids(kind_a, kind_b) else BATCH
+    n = _batch(kind_a, kind_b)
     A, B = pair_batches(kind_a, kind_b, n)
     ri.signed_distance(A[:4], B[:4])  # compile before timing
     benchmark.group = f"exact {kind_a}-{kind_b}"
-    result = benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=5, iterations=1)
+    result = benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=_rounds(kind_a, kind_b), iterations=1,
+                                warmup_rounds=1)
     assert np.all(np.isfinite(result.distance))
     _record(benchmark, n, A, B)
 
@@ -65,7 +88,7 @@ def test_exact_split(benchmark, split_batches, kind_a, kind_b, which):
     A, B = split_batches(kind_a, kind_b, SPLIT_BATCH, which)
     ri.signed_distance(A[:4], B[:4])
     benchmark.group = f"exact {kind_a}-{kind_b} {which}"
-    benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=5, iterations=1)
+    benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=ROUNDS, iterations=1)
     _record(benchmark, len(A), A, B)
 
 
@@ -83,36 +106,24 @@ def test_exact_parallel(benchmark, pair_batches, kind_a, kind_b):
 
 @pytest.mark.parametrize("kind_a,kind_b", PAPER_KINDS, ids=["-".join(p) for p in PAPER_KINDS])
 def test_paper_batch(benchmark, pair_batches, kind_a, kind_b):
-    A, B = pair_batches(kind_a, kind_b, BATCH)
+    """The paper's variant; its ratio is taken to coal on the same pairs (hulls for elliptical
+    capsules), the peer of the exact kernel of that pair type."""
+    n = BATCH if _round_kinds(kind_a, kind_b) else ONE_ELLIPSOID_BATCH
+    A, B = pair_batches(kind_a, kind_b, n)
     ri.paper.signed_distance(A[:4], B[:4])
     benchmark.group = f"paper {kind_a}-{kind_b}"
-    benchmark.pedantic(ri.paper.signed_distance, args=(A, B), rounds=5, iterations=1)
-    _record(benchmark, BATCH)
+    benchmark.pedantic(ri.paper.signed_distance, args=(A, B), rounds=_rounds(kind_a, kind_b), iterations=1,
+                       warmup_rounds=1)
+    _record(benchmark, n, A, B)
 
 
 # -- all the humanoid's collision pairs of one posture, in one call ---------------------------------
 
 
-@pytest.fixture(scope="module")
-def posture():
-    """The humanoid's volumes in one posture (arms raised forward and crossing, legs apart)."""
-    humanoid = pytest.importorskip("scabench.humanoid.model")
-    from scabench.humanoid.volumes import shape_batch, volume_poses
-
-    model = humanoid.load_humanoid()
-    q = model.zero_posture()
-    for name, deg in (("left_shoulder_flexion", 40.0), ("right_shoulder_flexion", 25.0),
-                      ("left_shoulder_abduction", -20.0), ("right_elbow", 70.0), ("left_elbow", 30.0),
-                      ("waist_rotation", 10.0)):
-        q[model.dof_index(name)] = np.radians(deg)
-    q = model.clip_to_limits(q)
-    poses = volume_poses(model, q)
-    shapes = [shape_batch(poses, [i])[0] for i in range(len(poses.names))]
-    pairs = np.asarray(model.pairs, dtype=np.int64)
-    return shapes, pack_volumes(*shapes), pairs[:, 0].copy(), pairs[:, 1].copy()
-
-
 def test_posture_one_call(benchmark, posture):
+    """All the humanoid's collision pairs of one posture in one :func:`signed_distance_indexed` call,
+    next to coal on the same pairs one call each (``coal_ns_per_call`` per pair; the ratio is per
+    posture)."""
     shapes, volumes, ia, ib = posture
     res = signed_distance_indexed(volumes, ia, ib)
     for k in range(len(ia)):  # the one-call result is the pairwise one
@@ -120,10 +131,12 @@ def test_posture_one_call(benchmark, posture):
     benchmark.group = "posture: all collision pairs, one call"
     benchmark.pedantic(signed_distance_indexed, args=(volumes, ia, ib), rounds=30, iterations=50)
     stats = benchmark.stats.stats
-    prepared = [(*coal_geometry(shapes[i]), *coal_geometry(shapes[j])) for i, j in zip(ia, ib)]
+    prepared = [(*coal_geometry(shapes[i]), *coal_geometry(shapes[j])) for i, j in zip(ia, ib, strict=True)]
     peer = coal_ns_per_call(prepared, repeats=20) * len(ia) / 1e3
     us, us_min = stats.median * 1e6, stats.min * 1e6
-    kinds = sorted({"-".join(sorted((shapes[i].kind, shapes[j].kind))) for i, j in zip(ia, ib)})
+    kinds = sorted({"-".join(sorted((shapes[i].kind, shapes[j].kind))) for i, j in zip(ia, ib, strict=True)})
     benchmark.extra_info.update(pairs=len(ia), us_per_posture=us, us_per_posture_min=us_min,
+                                ns_per_pair=us * 1e3 / len(ia), ns_per_pair_min=us_min * 1e3 / len(ia),
+                                coal_ns_per_call=peer * 1e3 / len(ia),
                                 coal_us_per_posture=peer, ratio_to_coal=us_min / peer, speedup_vs_coal=peer / us_min,
                                 pair_kinds=kinds, coal_geometry="primitives; elliptical capsules as Convex (fine)")

@@ -1,0 +1,100 @@
+"""The regression checker's comparison logic (no timing: figures are made up)."""
+
+import json
+
+import pytest
+
+from scabench import benchcheck
+from scabench.benchcheck import Row, compare, failed, format_table, load_results, merge_best
+
+
+def entry(ratio, ns=10.0, coal=1000.0, nodeid="tests/benchmarks/x.py::t"):
+    return {"nodeid": nodeid, "ns_per_pair": ns, "coal_ns": coal, "ratio": ratio}
+
+
+def status_of(rows):
+    return {r.name: r.status for r in rows}
+
+
+def test_statuses_against_the_baseline():
+    base = {"same": {"ratio": 0.01}, "worse": {"ratio": 0.01}, "edge": {"ratio": 0.01}, "better": {"ratio": 0.01},
+            "gone": {"ratio": 0.02}}
+    results = {"same": entry(0.0105), "worse": entry(0.0126), "edge": entry(0.0125), "better": entry(0.007),
+               "fresh": entry(0.5), "no_peer": entry(None, coal=None)}
+    rows = compare(results, base, tolerance=0.25)
+    assert status_of(rows) == {"same": "ok", "worse": "REGRESSED", "edge": "ok", "better": "improved",
+                               "fresh": "new", "no_peer": "untracked", "gone": "missing"}
+    assert [r.name for r in failed(rows)] == ["worse", "gone"]
+    assert next(r for r in rows if r.name == "worse").change == pytest.approx(0.26)
+
+
+def test_no_failure_without_regression():
+    rows = compare({"a": entry(0.1)}, {"a": {"ratio": 0.1}})
+    assert failed(rows) == [] and rows[0].change == 0.0
+
+
+def test_tolerance_must_be_non_negative():
+    with pytest.raises(ValueError, match="tolerance"):
+        compare({}, {}, tolerance=-0.1)
+
+
+def test_merge_keeps_the_better_attempt():
+    first = {"a": entry(0.2), "b": entry(0.1), "c": entry(None)}
+    retry = {"a": entry(0.15), "b": entry(0.3), "c": entry(0.4)}
+    merged = merge_best(first, retry)
+    assert [merged[k]["ratio"] for k in "abc"] == [0.15, 0.1, 0.4]
+
+
+def test_a_retry_that_passes_clears_the_failure():
+    base = {"a": {"ratio": 0.1}}
+    first = {"a": entry(0.2)}
+    assert failed(compare(first, base))
+    assert not failed(compare(merge_best(first, {"a": entry(0.11)}), base))
+
+
+def test_table_lists_every_column_and_the_verdict():
+    rows = [Row("test_exact_batch[capsule-capsule]", 18.04, 1500.0, 0.012, 0.01, "ok"),
+            Row("gone", None, None, None, 0.5, "missing")]
+    text = format_table(rows)
+    header = text.splitlines()[0].split()
+    assert header == ["kernel", "ns/pair", "coal", "ns", "ratio", "baseline", "change", "status"]
+    assert "18.0" in text and "+20%" in text and "FAILED (1: gone)" in text
+    assert "passed" in format_table(rows[:1])
+
+
+def test_load_results_reads_best_round_and_ratio(tmp_path):
+    path = tmp_path / "bench.json"
+    path.write_text(json.dumps({"benchmarks": [
+        {"name": "t[a]", "fullname": "tests/benchmarks/m.py::t[a]",
+         "extra_info": {"ns_per_pair": 12.0, "ns_per_pair_min": 10.0, "coal_ns_per_call": 1000.0,
+                        "ratio_to_coal": 0.01}},
+        {"name": "t[b]", "fullname": "tests/benchmarks/m.py::t[b]", "extra_info": {"ns_per_pair": 5.0}},
+    ]}))
+    res = load_results(path)
+    assert res["t[a]"] == {"nodeid": "tests/benchmarks/m.py::t[a]", "ns_per_pair": 10.0, "coal_ns": 1000.0,
+                           "ratio": 0.01}
+    assert res["t[b]"]["ratio"] is None and res["t[b]"]["ns_per_pair"] == 5.0
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(ValueError, match="pytest-benchmark"):
+        load_results(tmp_path / "bad.json")
+
+
+def test_baseline_round_trip_keeps_only_ratios_with_a_peer(tmp_path):
+    path = tmp_path / "baseline.json"
+    benchcheck._write_baseline(path, "quick", {"a": entry(0.1), "b": entry(None)})
+    benchcheck._write_baseline(path, "full", {"a": entry(0.2)})
+    assert benchcheck._read_baseline(path, "quick") == {"a": {"ratio": 0.1, "ns_per_pair": 10.0, "coal_ns": 1000.0}}
+    assert benchcheck._read_baseline(path, "full")["a"]["ratio"] == 0.2
+    assert benchcheck._read_baseline(tmp_path / "none.json", "full") == {}
+
+
+def test_compare_command_exit_codes(tmp_path, capsys):
+    results = tmp_path / "r.json"
+    results.write_text(json.dumps({"benchmarks": [
+        {"name": "t", "fullname": "m.py::t", "extra_info": {"ns_per_pair_min": 1.0, "coal_ns_per_call": 100.0,
+                                                              "ratio_to_coal": 0.01}}]}))
+    base = tmp_path / "baseline.json"
+    base.write_text(json.dumps({"full": {"t": {"ratio": 0.01}}, "quick": {"t": {"ratio": 0.005}}}))
+    assert benchcheck.main(["compare", str(results), "--baseline", str(base)]) == 0
+    assert benchcheck.main(["compare", str(results), "--baseline", str(base), "--quick"]) == 1
+    assert "REGRESSED" in capsys.readouterr().out
