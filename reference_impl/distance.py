@@ -17,9 +17,10 @@ vs sphere or capsule              stratum (open region, kink circle, kink point)
                                   is enumerated (largest root and second minimum of each point-ellipse /
                                   point-ellipsoid secular equation, hard cases, kink points): exact and
                                   global, no starting guess
-ellipsoid / elliptical capsule    same identity; regions by safeguarded Riemannian Newton from the
-vs ellipsoid / elliptical capsule critical directions of the one-ellipsoid relaxations, kink circles
-                                  by dense sampling refined by golden-section search
+ellipsoid / elliptical capsule    same identity; a branch and bound over the sphere of directions
+vs ellipsoid / elliptical capsule (cube-face cells, a lower bound tight to second order) certifies
+                                  the global minimum to 1e-12 x size, then Riemannian Newton in its
+                                  region or along its kink circle gives the direction to rounding
 ================================  ====================================================================
 
 Capsules and elliptical capsules enter through the exact Minkowski reductions ``capsule = segment

@@ -17,9 +17,10 @@ needs few cells:
 
   with ``w = c + sum_i x0_i`` is a linear function on a spherical polygon bounded by the cap circle
   and up to two great circles; its minimum is at the unconstrained minimiser, on one boundary curve,
-  or at a vertex, all in closed form (:func:`_linear_min_on_cap`);
-* a cell is discarded when its bound cannot improve the best value found by more than ``tol``,
-  otherwise split in four. The best direction is then within ``tol`` of the global minimum, and the
+  or at a vertex, all in closed form (:func:`cell_lower_bound`);
+* cells are split best first (least bound first, four children each) until no open cell's bound
+  can improve the best value found by more than ``tol``; each examined cell is probed at its centre
+  and at the nearest points of the kink circles through it. The best direction is then within ``tol`` of the global minimum, and the
   caller polishes it with Newton steps in its basin.
 
 Near a strict minimum the bound of a cell of radius ``rho`` is within ``O(rho^2)`` of the value at its
@@ -34,132 +35,50 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .vec import cross3, dot3, norm3
+from .vec import dot3, norm3
 
 #: Cube-face cells per side at the start (6 * 4 * 4 = 96 cells of angular radius < 0.4 rad).
 START_CELLS = 4
-#: Cells smaller than this angular radius are not split further (the polish takes over).
-MIN_RADIUS = 1e-12
+#: Cells smaller than this (cube-face units, ~ angular size) are not split further.
+MIN_SIZE = 1e-12
 #: Cells examined before the search gives up certifying (a pathological, degenerate pair).
-MAX_CELLS = 200_000
+MAX_CELLS = 50_000
+#: Open cells held at most.
+HEAP_CAPACITY = 1 << 15
 #: Slack of the cap and half-space feasibility tests (relative chord, absolute sine).
 CHORD_SLACK = 1e-9
 PLANE_SLACK = 1e-13
 
 
 @njit(cache=True, inline="always")
-def _in_region(u, u0, chord, S, k, signs):
-    d0, d1, d2 = u[0] - u0[0], u[1] - u0[1], u[2] - u0[2]
-    if np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) > chord * (1.0 + CHORD_SLACK) + 1e-15:
-        return False
+def _in_cap(u0, chord, x0, x1, x2):
+    d0, d1, d2 = x0 - u0[0], x1 - u0[1], x2 - u0[2]
+    lim = chord * (1.0 + CHORD_SLACK) + 1e-15
+    return d0 * d0 + d1 * d1 + d2 * d2 <= lim * lim
+
+
+@njit(cache=True, inline="always")
+def _in_halfspaces(Sh, k, signs, x0, x1, x2):
     for j in range(k):
-        sn = norm3(S[j])
-        if signs[j] * dot3(S[j], u) < -PLANE_SLACK * sn:
+        if signs[j] * (Sh[j, 0] * x0 + Sh[j, 1] * x1 + Sh[j, 2] * x2) < -PLANE_SLACK:
             return False
     return True
 
 
 @njit(cache=True)
-def _linear_min_on_cap(v, u0, rho, S, k, signs):
-    """``min v.u`` over unit ``u`` in the cap of angular radius ``rho`` around ``u0`` and in the
-    half-spaces ``signs[j] * S[j].u >= 0`` (``+inf`` if that region is empty).
-
-    Parameters
-    ----------
-    v, u0 : array, shape (3,)
-    rho : float
-        Angular radius, ``0 < rho < pi / 2``.
-    S : array, shape (2, 3)
-        Normals of the half-spaces; the first ``k`` are used.
-    signs : array, shape (2,)
-    """
-    chord = 2.0 * np.sin(0.5 * rho)
-    cr = np.cos(rho)
-    sr = np.sin(rho)
-    best = np.inf
-    u = np.empty(3)
-    t = np.empty(3)
-    nv = norm3(v)
-    if nv == 0.0:
-        return 0.0
-    # 1. the unconstrained minimiser
-    for i in range(3):
-        u[i] = -v[i] / nv
-    if _in_region(u, u0, chord, S, k, signs):
-        return -nv
-    # 2. the point of the cap circle nearest to -v
-    vu = dot3(v, u0)
-    for i in range(3):
-        t[i] = -v[i] + vu * u0[i]
-    tn = norm3(t)
-    if tn <= 1e-300:
-        # -v is +-u0: every point of the circle has the same value; any tangent will do
-        t[0], t[1], t[2] = u0[1] - u0[2], u0[2] - u0[0], u0[0] - u0[1]
-        t -= dot3(t, u0) * u0
-        tn = norm3(t)
-    for i in range(3):
-        u[i] = cr * u0[i] + sr * t[i] / tn
-    if _in_region(u, u0, chord, S, k, signs):
-        best = min(best, dot3(v, u))
-    e = np.empty(3)
-    f = np.empty(3)
-    for j in range(k):
-        sn = norm3(S[j])
-        sh = S[j] / sn
-        # 3. the minimiser on the great circle s_j . u = 0, and its point nearest to u0
-        vs = dot3(v, sh)
-        for i in range(3):
-            t[i] = v[i] - vs * sh[i]
-        tn = norm3(t)
-        if tn > 0.0:
-            for i in range(3):
-                u[i] = -t[i] / tn
-            if _in_region(u, u0, chord, S, k, signs):
-                best = min(best, dot3(v, u))
-        us = dot3(u0, sh)
-        for i in range(3):
-            e[i] = u0[i] - us * sh[i]
-        pn = norm3(e)
-        if pn <= 0.0:
-            continue
-        e /= pn
-        if _in_region(e, u0, chord, S, k, signs):
-            best = min(best, dot3(v, e))
-        # 4. the cap circle meets the great circle at angle +-gamma from e (spherical Pythagoras
-        # cos(rho) = cos(beta) cos(gamma), written with half angles to keep small cells accurate)
-        beta = np.arctan2(abs(us), pn)
-        if beta > rho:
-            continue
-        s2 = np.sin(0.5 * (rho + beta)) * np.sin(0.5 * (rho - beta)) / np.cos(beta)
-        gamma = 2.0 * np.arcsin(min(1.0, np.sqrt(max(s2, 0.0))))
-        cross3(sh, e, f)
-        cg, sg = np.cos(gamma), np.sin(gamma)
-        for side in (-1.0, 1.0):
-            for i in range(3):
-                u[i] = cg * e[i] + side * sg * f[i]
-            if _in_region(u, u0, chord, S, k, signs):
-                best = min(best, dot3(v, u))
-    if k == 2:
-        # 5. the two great circles meet at +-(s_0 x s_1)
-        cross3(S[0], S[1], t)
-        tn = norm3(t)
-        if tn > 0.0:
-            for side in (-1.0, 1.0):
-                for i in range(3):
-                    u[i] = side * t[i] / tn
-                if _in_region(u, u0, chord, S, k, signs):
-                    best = min(best, dot3(v, u))
-    return best
-
-
-@njit(cache=True)
-def cell_lower_bound(u0, rho, c, r, L, ne, S, k):
+def cell_lower_bound(u0, rho, c, r, L, ne, S, k, scratch):
     """Lower bound of ``H`` over the cap of angular radius ``rho`` around the unit ``u0``.
+
+    For each sign pattern ``sigma`` of the segments, ``min v_sigma . u`` over the cap cut by the
+    half-spaces ``sigma_j s_j . u >= 0`` is attained at the unconstrained minimiser, on the cap circle,
+    on a great circle ``s_j . u = 0`` or at a vertex; the vertices do not depend on ``sigma`` and are
+    computed once.
 
     Parameters
     ----------
     u0 : array, shape (3,)
     rho : float
+        Angular radius, ``0 < rho < pi / 2``.
     c : array, shape (3,)
     r : float
     L : array, shape (2, 3, 3)
@@ -167,12 +86,20 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k):
     ne : int
     S : array, shape (2, 3)
     k : int
+    scratch : array, shape (>= 13, 3)
+        Work space (no allocation in the search's inner loop).
 
     Returns
     -------
     float
     """
-    w = c.copy()
+    w = scratch[0]
+    v = scratch[1]
+    signs = scratch[2]
+    Sh = scratch[3:5]
+    P = scratch[5:13]  # fixed candidates: per segment its point nearest u0 and two vertices; 2 more
+    for i in range(3):
+        w[i] = c[i]
     for e in range(ne):
         y0 = L[e, 0, 0] * u0[0] + L[e, 1, 0] * u0[1] + L[e, 2, 0] * u0[2]
         y1 = L[e, 0, 1] * u0[0] + L[e, 1, 1] * u0[1] + L[e, 2, 1] * u0[2]
@@ -180,8 +107,45 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k):
         ny = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
         for i in range(3):
             w[i] += (L[e, i, 0] * y0 + L[e, i, 1] * y1 + L[e, i, 2] * y2) / ny
-    signs = np.ones(2)
-    v = np.empty(3)
+    chord = 2.0 * np.sin(0.5 * rho)
+    cr = np.cos(rho)
+    sr = np.sin(rho)
+    npts = 0
+    for j in range(k):
+        sn = norm3(S[j])
+        sh0, sh1, sh2 = S[j, 0] / sn, S[j, 1] / sn, S[j, 2] / sn
+        Sh[j, 0], Sh[j, 1], Sh[j, 2] = sh0, sh1, sh2
+        us = u0[0] * sh0 + u0[1] * sh1 + u0[2] * sh2
+        e0, e1, e2 = u0[0] - us * sh0, u0[1] - us * sh1, u0[2] - us * sh2
+        pn = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        if pn <= 0.0:
+            continue
+        e0, e1, e2 = e0 / pn, e1 / pn, e2 / pn
+        # the great circle's point nearest to u0 (any point of it would do where v is normal to it)
+        P[npts, 0], P[npts, 1], P[npts, 2] = e0, e1, e2
+        npts += 1
+        # the cap circle meets the great circle at angle +-gamma from e (spherical Pythagoras
+        # cos(rho) = cos(beta) cos(gamma), in half angles to stay accurate for small cells)
+        beta = np.arctan2(abs(us), pn)
+        if beta > rho:
+            continue
+        s2 = np.sin(0.5 * (rho + beta)) * np.sin(0.5 * (rho - beta)) / np.cos(beta)
+        gamma = 2.0 * np.arcsin(min(1.0, np.sqrt(max(s2, 0.0))))
+        f0, f1, f2 = sh1 * e2 - sh2 * e1, sh2 * e0 - sh0 * e2, sh0 * e1 - sh1 * e0
+        cg, sg = np.cos(gamma), np.sin(gamma)
+        for side in (-1.0, 1.0):
+            P[npts, 0], P[npts, 1], P[npts, 2] = cg * e0 + side * sg * f0, cg * e1 + side * sg * f1, cg * e2 + side * sg * f2
+            npts += 1
+    if k == 2:
+        # the two great circles meet at +-(s_0 x s_1)
+        x0 = S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]
+        x1 = S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]
+        x2 = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        xn = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+        if xn > 0.0:
+            for side in (-1.0, 1.0):
+                P[npts, 0], P[npts, 1], P[npts, 2] = side * x0 / xn, side * x1 / xn, side * x2 / xn
+                npts += 1
     lb = np.inf
     for mask in range(1 << k):
         for i in range(3):
@@ -190,7 +154,44 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k):
             signs[j] = 1.0 if (mask >> j) & 1 == 0 else -1.0
             for i in range(3):
                 v[i] += signs[j] * S[j, i]
-        lb = min(lb, _linear_min_on_cap(v, u0, rho, S, k, signs))
+        nv = norm3(v)
+        if nv == 0.0:
+            lb = min(lb, 0.0)
+            continue
+        # 1. the unconstrained minimiser
+        x0, x1, x2 = -v[0] / nv, -v[1] / nv, -v[2] / nv
+        if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(Sh, k, signs, x0, x1, x2):
+            lb = min(lb, -nv)
+            continue
+        m = np.inf
+        # 2. the point of the cap circle nearest to -v
+        vu = dot3(v, u0)
+        t0, t1, t2 = -v[0] + vu * u0[0], -v[1] + vu * u0[1], -v[2] + vu * u0[2]
+        tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        if tn <= 1e-300 * nv:
+            # -v is +-u0: the whole circle has one value; any tangent will do
+            t0, t1, t2 = u0[1] - u0[2], u0[2] - u0[0], u0[0] - u0[1]
+            tu = t0 * u0[0] + t1 * u0[1] + t2 * u0[2]
+            t0, t1, t2 = t0 - tu * u0[0], t1 - tu * u0[1], t2 - tu * u0[2]
+            tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        x0, x1, x2 = cr * u0[0] + sr * t0 / tn, cr * u0[1] + sr * t1 / tn, cr * u0[2] + sr * t2 / tn
+        if _in_halfspaces(Sh, k, signs, x0, x1, x2):
+            m = min(m, v[0] * x0 + v[1] * x1 + v[2] * x2)
+        # 3. the minimiser on each great circle s_j . u = 0
+        for j in range(k):
+            vs = v[0] * Sh[j, 0] + v[1] * Sh[j, 1] + v[2] * Sh[j, 2]
+            t0, t1, t2 = v[0] - vs * Sh[j, 0], v[1] - vs * Sh[j, 1], v[2] - vs * Sh[j, 2]
+            tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            if tn > 0.0:
+                x0, x1, x2 = -t0 / tn, -t1 / tn, -t2 / tn
+                if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(Sh, k, signs, x0, x1, x2):
+                    m = min(m, v[0] * x0 + v[1] * x1 + v[2] * x2)
+        # 4. the vertices
+        for q in range(npts):
+            x0, x1, x2 = P[q, 0], P[q, 1], P[q, 2]
+            if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(Sh, k, signs, x0, x1, x2):
+                m = min(m, v[0] * x0 + v[1] * x1 + v[2] * x2)
+        lb = min(lb, m)
     if lb == np.inf:
         # every candidate rejected by rounding (not expected): fall back to the crude bound
         lb = -norm3(w)
@@ -211,10 +212,9 @@ def _face_point(face, s, t, out):
 
 
 @njit(cache=True)
-def _cell_cap(face, s0, t0, size, centre):
+def _cell_cap(face, s0, t0, size, centre, corner):
     """Centre (written to ``centre``) and angular radius of the cap holding a cube-face cell."""
     _face_point(face, s0 + 0.5 * size, t0 + 0.5 * size, centre)
-    corner = np.empty(3)
     chord = 0.0
     for cs in (0.0, 1.0):
         for ct in (0.0, 1.0):
@@ -238,6 +238,24 @@ def _value(u, c, r, L, ne, S, k):
 
 
 @njit(cache=True)
+def _probe(u, c, r, L, ne, S, k, best, ubest, margin):
+    """``H`` at ``u`` (normalised in place); replaces the best if lower by more than ``margin`` (the caller's
+    best is usually a polished minimiser, which a point of equal value to the last bits must not
+    replace)."""
+    n = norm3(u)
+    if not n > 0.0:
+        return best
+    for i in range(3):
+        u[i] /= n
+    h = _value(u, c, r, L, ne, S, k)
+    if h < best - margin:
+        for i in range(3):
+            ubest[i] = u[i]
+        return h
+    return best
+
+
+@njit(cache=True)
 def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol):
     """Lower ``best`` to within ``tol`` of ``min_{|u| = 1} H(u)``; ``ubest`` follows.
 
@@ -257,51 +275,106 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol):
     best : float
     certified : bool
         False if the cell budget ran out (the value is then the best found, not proven).
+    examined : int
+        Cells examined.
     """
-    cap = 6 * START_CELLS * START_CELLS + 4 * 64
-    faces = np.empty(cap, dtype=np.int64)
-    s0s = np.empty(cap)
-    t0s = np.empty(cap)
-    sizes = np.empty(cap)
-    top = 0
+    heap = np.empty(HEAP_CAPACITY)
+    cells = np.empty((HEAP_CAPACITY, 4))  # face, s0, t0, size
+    n = 0
+    scratch = np.empty((18, 3))
+    examined = 0
     step = 2.0 / START_CELLS
     for face in range(6):
         for a in range(START_CELLS):
             for b in range(START_CELLS):
-                faces[top] = face
-                s0s[top] = -1.0 + a * step
-                t0s[top] = -1.0 + b * step
-                sizes[top] = step
-                top += 1
-    centre = np.empty(3)
-    examined = 0
+                lb, best = _examine(face, -1.0 + a * step, -1.0 + b * step, step, c, r, L, ne, S, k, best,
+                                    ubest, tol, scratch)
+                examined += 1
+                n = _heap_push(heap, cells, n, lb, face, -1.0 + a * step, -1.0 + b * step, step)
+    # Best first: the cell of least bound is split until no cell can beat the best by tol.
     certified = True
-    while top > 0:
-        top -= 1
-        face, s0, t0, size = faces[top], s0s[top], t0s[top], sizes[top]
-        rho = _cell_cap(face, s0, t0, size, centre)
-        h = _value(centre, c, r, L, ne, S, k)
-        # A centre must beat the best by more than rounding: the caller's best is usually a polished
-        # minimiser, which a centre of equal value (to the last bits) must not replace.
-        if h < best - 1e-3 * tol:
-            best = h
-            for i in range(3):
-                ubest[i] = centre[i]
-        examined += 1
-        if examined > MAX_CELLS:
+    while n > 0:
+        lb = heap[0]
+        if lb >= best - tol:
+            break
+        face, s0, t0, size = int(cells[0, 0]), cells[0, 1], cells[0, 2], cells[0, 3]
+        n = _heap_pop(heap, cells, n)
+        if size < MIN_SIZE:
+            continue  # resolved below what the bound can tell; the polish takes over
+        if examined + 4 > MAX_CELLS or n + 4 > HEAP_CAPACITY:
             certified = False
             break
-        if cell_lower_bound(centre, rho, c, r, L, ne, S, k) >= best - tol:
-            continue
-        if rho < MIN_RADIUS or top + 4 > cap:
-            certified = certified and rho < MIN_RADIUS
-            continue
         half = 0.5 * size
         for cs in (0.0, 1.0):
             for ct in (0.0, 1.0):
-                faces[top] = face
-                s0s[top] = s0 + cs * half
-                t0s[top] = t0 + ct * half
-                sizes[top] = half
-                top += 1
-    return best, certified
+                clb, best = _examine(face, s0 + cs * half, t0 + ct * half, half, c, r, L, ne, S, k, best,
+                                     ubest, tol, scratch)
+                examined += 1
+                if clb < best - tol:
+                    n = _heap_push(heap, cells, n, clb, face, s0 + cs * half, t0 + ct * half, half)
+    return best, certified, examined
+
+
+@njit(cache=True)
+def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch):
+    """Probe a cell (its centre and the nearest points of the kink circles through it) and bound it.
+
+    Returns ``(lower_bound, best)``."""
+    centre = scratch[16]
+    probe = scratch[17]
+    rho = _cell_cap(face, s0, t0, size, centre, probe)
+    best = _probe(centre, c, r, L, ne, S, k, best, ubest, 1e-3 * tol)
+    # Minima very often sit on a kink circle, where H grows linearly across: probe the circles'
+    # points nearest to the centre too, or no centre would get within tol of such a minimum.
+    for j in range(k):
+        sn = norm3(S[j])
+        us = dot3(S[j], centre) / sn
+        if abs(us) < np.sin(min(rho, 1.5)):
+            for i in range(3):
+                probe[i] = centre[i] - us * S[j, i] / sn
+            best = _probe(probe, c, r, L, ne, S, k, best, ubest, 1e-3 * tol)
+    return cell_lower_bound(centre, rho, c, r, L, ne, S, k, scratch), best
+
+
+@njit(cache=True)
+def _heap_push(heap, cells, n, key, face, s0, t0, size):
+    i = n
+    heap[i] = key
+    cells[i, 0], cells[i, 1], cells[i, 2], cells[i, 3] = face, s0, t0, size
+    while i > 0:
+        parent = (i - 1) // 2
+        if heap[parent] <= heap[i]:
+            break
+        _swap(heap, cells, i, parent)
+        i = parent
+    return n + 1
+
+
+@njit(cache=True)
+def _heap_pop(heap, cells, n):
+    n -= 1
+    if n == 0:
+        return 0
+    heap[0] = heap[n]
+    for q in range(4):
+        cells[0, q] = cells[n, q]
+    i = 0
+    while True:
+        left = 2 * i + 1
+        if left >= n:
+            break
+        child = left
+        if left + 1 < n and heap[left + 1] < heap[left]:
+            child = left + 1
+        if heap[i] <= heap[child]:
+            break
+        _swap(heap, cells, i, child)
+        i = child
+    return n
+
+
+@njit(cache=True, inline="always")
+def _swap(heap, cells, i, j):
+    heap[i], heap[j] = heap[j], heap[i]
+    for q in range(4):
+        cells[i, q], cells[j, q] = cells[j, q], cells[i, q]

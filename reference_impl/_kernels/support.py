@@ -27,11 +27,13 @@ exact without any starting guess.
 
 With two ellipsoids (ellipsoid-ellipsoid, ellipsoid-elliptical capsule, elliptical capsule pairs)
 the regions' functions are support functions of a sum of two ellipsoids, which has no secular
-equation; their critical points are found by a safeguarded Riemannian Newton iteration on the
-sphere started from every critical direction of the two one-ellipsoid problems in which one
-ellipsoid is replaced by a ball of its mean radius (plus the ellipsoids' axes), and the kink circles
-are searched by dense sampling refined by bracketed Newton steps. Separated bodies make the problem
-geodesically convex on ``{H < 0}``, so the unique minimum is reached from any start there.
+equation. A few cheap starts (the centre line, the ellipsoids' axes, the kink points) are polished by
+a safeguarded Riemannian Newton iteration in every region and along nearby kink circles; then the
+branch and bound of :mod:`branch_bound` certifies the global minimum to ``1e-12`` times the size of
+the pair (penetrating bodies make ``H`` non-convex on the sphere, so a local search alone can end in
+a local minimum), and the certified direction is polished and settled by Newton steps in its basin,
+so that the witness points satisfy ``point_b - point_a = distance * normal`` to rounding. The Newton
+step leaves out flat directions of the Hessian (a ring of minima on a body of revolution).
 """
 
 from __future__ import annotations
@@ -43,8 +45,6 @@ from .branch_bound import branch_and_bound
 from .normal_feet import MAX_FEET, normal_feet
 from .vec import cross3, dot3, norm3
 
-#: Samples per kink circle for the two-ellipsoid search.
-CIRCLE_SAMPLES = 48
 #: Tolerance of the two-ellipsoid global certificate, relative to the size of the pair.
 CERTIFICATE_TOL = 1e-12
 #: The polish searches a kink circle when the direction is within this angle (rad) of it.
@@ -444,34 +444,6 @@ def _circle_newton(theta, lo, hi, e1, e2, c, r, L, ne, S, k, j):
 
 
 @njit(cache=True)
-def _circle_search(c, r, L, ne, S, k, j, best, ubest):
-    e1 = np.empty(3)
-    e2 = np.empty(3)
-    if k == 2:
-        w = np.empty(3)
-        cross3(S[0], S[1], w)
-        _plane_basis(S[j], w, e1, e2)
-    else:
-        _plane_basis(S[j], c, e1, e2)
-    n = CIRCLE_SAMPLES
-    vals = np.empty(n)
-    step = 2.0 * np.pi / n
-    for i in range(n):
-        vals[i] = _circle_value(i * step, e1, e2, c, r, L, ne, S, k)
-    for i in range(n):
-        fl = vals[(i - 1) % n]
-        fr = vals[(i + 1) % n]
-        if vals[i] <= fl and vals[i] <= fr:
-            # Kinks sit at samples (theta = 0 and pi when k == 2): refine each side separately.
-            for lo, hi in (((i - 1) * step, i * step), (i * step, (i + 1) * step)):
-                th = _golden_refine(lo, hi, e1, e2, c, r, L, ne, S, k)
-                th = _circle_newton(th, lo, hi, e1, e2, c, r, L, ne, S, k, j)
-                u = np.cos(th) * e1 + np.sin(th) * e2
-                best = _consider(u, c, r, L, ne, S, k, best, ubest)
-    return best
-
-
-@njit(cache=True)
 def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
     """Minimum of ``H`` over unit directions for ``ne = 2`` (see the module docstring).
 
@@ -495,50 +467,18 @@ def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
             for a in range(3):
                 L[e, i, a] = R[e, i, a] * D[e, a]
     best = np.inf
-    # Starts: critical directions of the problems with one ellipsoid replaced by a ball.
-    starts = np.empty((4 * (MAX_FEET * 4 + 8) + 16, 3))
-    nst = 0
-    feet = np.empty((MAX_FEET, 3))
-    for e in range(2):
-        other = 1 - e
-        rho = (D[other, 0] + D[other, 1] + D[other, 2]) / 3.0
-        for mask in range(1 << k):
-            cs = c.copy()
-            for j in range(k):
-                sg = 1.0 if (mask >> j) & 1 == 0 else -1.0
-                cs += sg * S[j]
-            y = np.empty(3)
-            for a in range(3):
-                y[a] = -(R[e, 0, a] * cs[0] + R[e, 1, a] * cs[1] + R[e, 2, a] * cs[2])
-            # Inflate the ellipsoid by rho (approximately) so the feet sit near the true ones.
-            Dinf = D[e] + rho
-            m = normal_feet(Dinf, y, feet)
-            for q in range(m):
-                for i in range(3):
-                    starts[nst, i] = R[e, i, 0] * feet[q, 0] + R[e, i, 1] * feet[q, 1] + R[e, i, 2] * feet[q, 2]
-                nst += 1
+    # A few cheap starts (the centre line, the ellipsoids' axes, the kink points), one polished: the
+    # branch and bound needs a good value early to discard cells, not a globally right start.
     cn = norm3(c)
     if cn > 0.0:
-        starts[nst] = -c / cn
-        nst += 1
-    u = np.empty(3)
-    w = np.empty(3)
-    for q in range(nst):
-        u0 = starts[q] / norm3(starts[q])
-        # Region of the start fixes the signs of the segment terms.
-        for i in range(3):
-            w[i] = c[i]
-        for j in range(k):
-            sg = 1.0 if dot3(S[j], u0) >= 0.0 else -1.0
-            w += sg * S[j]
-        riemannian_newton(u0, w, L, 2, u)
-        best = _consider(u, c, r, L, 2, S, k, best, ubest)
-        best = _consider(u0, c, r, L, 2, S, k, best, ubest)
-    best = _polish(c, r, L, 2, S, k, best, ubest)
-    for j in range(k):
-        best = _circle_search(c, r, L, 2, S, k, j, best, ubest)
+        best = _consider(-c / cn, c, r, L, 2, S, k, best, ubest)
+    for e in range(2):
+        for a in range(3):
+            for sg in (-1.0, 1.0):
+                best = _consider(sg * R[e, :, a], c, r, L, 2, S, k, best, ubest)
     if k == 2:
         best = _kink_points(c, r, L, 2, S, best, ubest)
+    best = _polish(c, r, L, 2, S, k, best, ubest)
     # The starts are heuristics when the bodies penetrate: certify the global minimum, then polish
     # the direction in its basin (the certificate gets the value, Newton the last bits).
     scale = norm3(c) + r
@@ -546,7 +486,7 @@ def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
         scale += D[e, 0] + D[e, 1] + D[e, 2]
     for j in range(k):
         scale += norm3(S[j])
-    best, _certified = branch_and_bound(c, r, L, 2, S, k, best, ubest, CERTIFICATE_TOL * scale)
+    best, _certified, _examined = branch_and_bound(c, r, L, 2, S, k, best, ubest, CERTIFICATE_TOL * scale)
     best = _polish(c, r, L, 2, S, k, best, ubest)
     return _settle(c, r, L, 2, S, k, best, ubest, 8e-16 * scale)
 

@@ -1,0 +1,78 @@
+"""The branch and bound's cell bound is a true lower bound of ``H`` on its cap, tight at the centre.
+
+The certificate of the two-ellipsoid kernels (``reference_impl._kernels.branch_bound``) is only as
+good as this bound, so it is checked on its own against dense samples of the cap, including caps
+that straddle one or two kink circles and tiny caps.
+"""
+
+import numpy as np
+import pytest
+
+from reference_impl._kernels.branch_bound import cell_lower_bound
+
+
+def _problem(rng, k):
+    c = rng.normal(size=3) * 0.2
+    L = np.empty((2, 3, 3))
+    for e in range(2):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        L[e] = q * rng.uniform(0.01, 0.3, 3)[None, :]
+    S = np.zeros((2, 3))
+    S[:k] = rng.normal(size=(k, 3)) * 0.15
+    return c, float(rng.uniform(0, 0.1)), L, S
+
+
+def _h(U, c, r, L, S, k):
+    h = U @ c + r
+    for e in range(2):
+        h += np.linalg.norm(U @ L[e], axis=1)
+    for j in range(k):
+        h += np.abs(U @ S[j])
+    return h
+
+
+def _cap_samples(rng, u0, rho, n):
+    """Unit vectors within angle rho of u0: random interior points and points on the rim."""
+    t1 = np.cross(u0, [0.3, -0.5, 0.8])
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(u0, t1)
+    ang = rho * np.sqrt(rng.uniform(0, 1, n))
+    ang[: n // 4] = rho  # the rim
+    phi = rng.uniform(0, 2 * np.pi, n)
+    U = np.cos(ang)[:, None] * u0 + np.sin(ang)[:, None] * (np.cos(phi)[:, None] * t1 + np.sin(phi)[:, None] * t2)
+    return U / np.linalg.norm(U, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_cell_bound_is_below_every_sample_of_its_cap(k):
+    rng = np.random.default_rng(k)
+    scratch = np.empty((18, 3))
+    worst = np.inf
+    for _ in range(150):
+        c, r, L, S = _problem(rng, k)
+        u0 = rng.normal(size=3)
+        if k and rng.uniform() < 0.5:
+            u0 -= (u0 @ S[0]) / (S[0] @ S[0]) * S[0]  # centred on a kink circle
+            u0 += rng.normal(size=3) * 1e-3
+        u0 /= np.linalg.norm(u0)
+        rho = float(10 ** rng.uniform(-6, np.log10(0.5)))
+        lb = cell_lower_bound(u0, rho, c, r, L, 2, S, k, scratch)
+        h = _h(_cap_samples(rng, u0, rho, 4000), c, r, L, S, k)
+        assert lb <= h.min() + 1e-14, f"bound {lb!r} above a sample {h.min()!r} (rho = {rho:.3g})"
+        worst = min(worst, h.min() - lb)
+    assert worst < 1e-3  # and it is not vacuous
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_cell_bound_is_exact_in_the_limit_of_a_small_cap(k):
+    rng = np.random.default_rng(10 + k)
+    scratch = np.empty((18, 3))
+    for _ in range(50):
+        c, r, L, S = _problem(rng, k)
+        u0 = rng.normal(size=3)
+        u0 /= np.linalg.norm(u0)
+        h0 = _h(u0[None, :], c, r, L, S, k)[0]
+        lipschitz = np.linalg.norm(c) + sum(np.linalg.norm(L[e], 2) for e in range(2)) + np.linalg.norm(S, axis=1).sum()
+        for rho in (1e-2, 1e-4, 1e-6, 1e-9):
+            gap = h0 - cell_lower_bound(u0, rho, c, r, L, 2, S, k, scratch)
+            assert -1e-15 <= gap <= 2.0 * lipschitz * rho + 1e-14, f"gap {gap!r} at rho = {rho:g}"
