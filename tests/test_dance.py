@@ -90,3 +90,19 @@ def test_metrics_json_schema(tmp_path):
     assert set(on_disk["variants"]["none"]) == set(METRIC_KEYS)
     assert on_disk["variants"]["none"]["tracking_rms_rad"] == 0.0
     assert set(VARIANTS) >= set(on_disk["variants"])
+
+
+def _jerk_rms(q):
+    return float(np.sqrt(np.mean((np.diff(q, n=3, axis=0) * FPS**3) ** 2)))
+
+
+def test_continuous_joining_lowers_jerk_and_the_papers_eq16_does_not(model):
+    """On a synthetic approach and retreat (1.3 cm deep), a joining blend that is continuous at d_t
+    ("ours") lowers the jerk of the corrected motion by more than 10x; the paper's eq (16) as written
+    raises it, because it jumps by theta_col (f - d_t) where the band begins (a measured result of the
+    case study, kept visible here)."""
+    q = approach_and_retreat(model, depth_gain=0.45)
+    jerk = {v: _jerk_rms(correct_trajectory(model, q, v)) for v in ("avoid", "avoid+join", "ours")}
+    assert min_exact_distance(model, q).min() < -0.01
+    assert jerk["ours"] < 0.1 * jerk["avoid"], jerk
+    assert jerk["avoid+join"] > jerk["avoid"], jerk
