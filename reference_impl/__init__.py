@@ -5,11 +5,11 @@ elliptical capsule), the paper-faithful variant (:mod:`reference_impl.paper`), a
 avoidance law and joining function (:mod:`reference_impl.avoidance`).
 """
 
+from . import paper
+from .distance import signed_distance
 from .result import DistanceResult
 from .shapes import PAIR_KINDS, Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 from .tolerance import tol
-from .distance import signed_distance
-from . import paper
 
 __all__ = [
     "Sphere",

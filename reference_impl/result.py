@@ -27,7 +27,7 @@ class DistanceResult(NamedTuple):
     point_b: np.ndarray
     normal: np.ndarray
 
-    def item(self, index: int) -> "DistanceResult":
+    def item(self, index: int) -> DistanceResult:
         """The result of one pair out of a batch result."""
         return DistanceResult(float(self.distance[index]), self.point_a[index].copy(),
                               self.point_b[index].copy(), self.normal[index].copy())

@@ -36,7 +36,7 @@ class Shape:
         array = getattr(self, "_" + name)
         return array if self.batched else array[0]
 
-    def __getitem__(self, index) -> "Shape":
+    def __getitem__(self, index) -> Shape:
         """One shape (an int index) or a sub-batch (a slice or an index array)."""
         if not self.batched:
             raise TypeError(f"a single {type(self).__name__} cannot be indexed")
@@ -50,7 +50,7 @@ class Shape:
         )
         return new
 
-    def as_batch(self, n: int | None = None) -> "Shape":
+    def as_batch(self, n: int | None = None) -> Shape:
         """This shape repeated to a batch of ``n`` (or itself if already a batch)."""
         if self.batched and (n is None or n == len(self)):
             return self
@@ -79,7 +79,7 @@ class Shape:
 
     __hash__ = None
 
-    def transformed(self, rotation=None, translation=None) -> "Shape":
+    def transformed(self, rotation=None, translation=None) -> Shape:
         """The shape moved rigidly: ``x -> rotation @ x + translation``.
 
         Parameters
@@ -103,7 +103,7 @@ class Shape:
         Shape.__init__(new, arrays, self.batched)
         return new
 
-    def translated(self, offset) -> "Shape":
+    def translated(self, offset) -> Shape:
         """The shape moved by ``offset`` (shape (3,))."""
         return self.transformed(translation=offset)
 
