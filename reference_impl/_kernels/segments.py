@@ -14,9 +14,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .vec import clamp
-
-
 #: Below this ``sin^2`` of the angle between the axes the near-parallel formulation is used.
 NEAR_PARALLEL = 1e-2
 
@@ -300,30 +297,128 @@ def capsule_capsule(a1, b1, r1, a2, b2, r2, pa, pb, normal):
     return d
 
 
+#: Rows per block of the batch kernel (its scratch: 14 + 11 columns of this many doubles, in L1).
+BLOCK = 256
+
+
 @njit(cache=True, error_model="numpy")
-def capsule_capsule_batch(a1, b1, r1, a2, b2, r2, dist, pa, pb, normal):
-    """:func:`capsule_capsule` over N rows (arrays with leading N; a sphere has ``a = b``)."""
-    for i in range(dist.shape[0]):
-        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = capsule_pair(
-            a1[i, 0], a1[i, 1], a1[i, 2], b1[i, 0], b1[i, 1], b1[i, 2], r1[i],
-            a2[i, 0], a2[i, 1], a2[i, 2], b2[i, 0], b2[i, 1], b2[i, 2], r2[i])
+def _capsule_block_common(inp, out):
+    """The common case of :func:`capsule_pair` on one block of ``BLOCK`` rows, SIMD-vectorised.
+
+    ``inp`` holds the block column by column (``inp[k * BLOCK + j]``: p1 xyz, q1 xyz, r1, p2 xyz,
+    q2 xyz, r2); ``out`` gets distance, normal, witness a, witness b and a flag column (10) that is 1
+    where the row needs :func:`capsule_pair` itself (near-parallel axes, or closest points too
+    close for ``c / |c|`` to be the normal). Unflagged rows are bit for bit those of
+    :func:`capsule_pair`: the same operations in the same order, with the branches it takes in
+    the common case. Flat scratch arrays with constant column offsets and a constant trip count
+    let LLVM prove the columns disjoint (2-D or separate arrays need more runtime alias checks
+    than it allows, and it then leaves the loop scalar).
+    """
+    for j in range(BLOCK):
+        p1x, p1y, p1z = inp[j], inp[BLOCK + j], inp[2 * BLOCK + j]
+        d1x, d1y, d1z = inp[3 * BLOCK + j] - p1x, inp[4 * BLOCK + j] - p1y, inp[5 * BLOCK + j] - p1z
+        r1 = inp[6 * BLOCK + j]
+        p2x, p2y, p2z = inp[7 * BLOCK + j], inp[8 * BLOCK + j], inp[9 * BLOCK + j]
+        d2x, d2y, d2z = inp[10 * BLOCK + j] - p2x, inp[11 * BLOCK + j] - p2y, inp[12 * BLOCK + j] - p2z
+        r2 = inp[13 * BLOCK + j]
+        rx, ry, rz = p1x - p2x, p1y - p2y, p1z - p2z
+        # segment_params without its near-parallel call (bitwise & instead of short-circuit and).
+        a = d1x * d1x + d1y * d1y + d1z * d1z
+        e = d2x * d2x + d2y * d2y + d2z * d2z
+        f = d2x * rx + d2y * ry + d2z * rz
+        c = d1x * rx + d1y * ry + d1z * rz
+        b = d1x * d2x + d1y * d2y + d1z * d2z
+        tiny = 1e-30 * max(max(a, e), 1e-300)
+        a_ok = a > tiny
+        e_ok = e > tiny
+        inv_a = 1.0 / (a if a_ok else 1.0)
+        inv_e = 1.0 / (e if e_ok else 1.0)
+        denom = a * e - b * b
+        skew = denom > 1e-14 * a * e
+        s = _unit_clamp((b * f - c * e) / (denom if skew else 1.0))
+        s = s if skew else 0.0
+        tnom = b * s + f
+        t = _unit_clamp(tnom * inv_e)
+        s_again = _unit_clamp((b * t - c) * inv_a)
+        s = s if ((tnom >= 0.0) & (tnom <= e)) else s_again
+        s = s if e_ok else _unit_clamp(-c * inv_a)
+        t = t if e_ok else 0.0
+        t = t if a_ok else _unit_clamp(f * inv_e)
+        s = s if a_ok else 0.0
+        slow = a_ok & e_ok & (denom <= NEAR_PARALLEL * a * e)
+        c1x, c1y, c1z = p1x + s * d1x, p1y + s * d1y, p1z + s * d1z
+        c2x, c2y, c2z = p2x + t * d2x, p2y + t * d2y, p2z + t * d2z
+        cx, cy, cz = c2x - c1x, c2y - c1y, c2z - c1z
+        dist = np.sqrt(cx * cx + cy * cy + cz * cz)
+        scale = abs(d1x) + abs(d1y) + abs(d1z) + abs(d2x) + abs(d2y) + abs(d2z) + r1 + r2
+        # _contact_normal's common case; NaN fails both comparisons and is flagged too.
+        common = (dist > CLEAN_RELATIVE * scale) & (dist > 1e-150)
+        inv = 1.0 / (dist if common else 1.0)
+        nx, ny, nz = cx * inv, cy * inv, cz * inv
+        out[j] = dist - r1 - r2
+        out[BLOCK + j] = nx
+        out[2 * BLOCK + j] = ny
+        out[3 * BLOCK + j] = nz
+        out[4 * BLOCK + j] = c1x + r1 * nx
+        out[5 * BLOCK + j] = c1y + r1 * ny
+        out[6 * BLOCK + j] = c1z + r1 * nz
+        out[7 * BLOCK + j] = c2x - r2 * nx
+        out[8 * BLOCK + j] = c2y - r2 * ny
+        out[9 * BLOCK + j] = c2z - r2 * nz
+        out[10 * BLOCK + j] = 1.0 if (slow | (not common)) else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _capsule_block(a1, b1, r1, a2, b2, r2, dist, pa, pb, normal, start, inp, out):
+    """Rows ``start .. start + BLOCK`` (fewer at the end) of :func:`capsule_capsule_batch`."""
+    m = min(BLOCK, dist.shape[0] - start)
+    for j in range(m):
+        i = start + j
+        inp[j], inp[BLOCK + j], inp[2 * BLOCK + j] = a1[i, 0], a1[i, 1], a1[i, 2]
+        inp[3 * BLOCK + j], inp[4 * BLOCK + j], inp[5 * BLOCK + j] = b1[i, 0], b1[i, 1], b1[i, 2]
+        inp[6 * BLOCK + j] = r1[i]
+        inp[7 * BLOCK + j], inp[8 * BLOCK + j], inp[9 * BLOCK + j] = a2[i, 0], a2[i, 1], a2[i, 2]
+        inp[10 * BLOCK + j], inp[11 * BLOCK + j], inp[12 * BLOCK + j] = b2[i, 0], b2[i, 1], b2[i, 2]
+        inp[13 * BLOCK + j] = r2[i]
+    _capsule_block_common(inp, out)  # rows m.. of a last short block hold stale, finite, unused values
+    for j in range(m):
+        i = start + j
+        if out[10 * BLOCK + j] != 0.0:
+            d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = capsule_pair(
+                a1[i, 0], a1[i, 1], a1[i, 2], b1[i, 0], b1[i, 1], b1[i, 2], r1[i],
+                a2[i, 0], a2[i, 1], a2[i, 2], b2[i, 0], b2[i, 1], b2[i, 2], r2[i])
+        else:
+            d, nx, ny, nz = out[j], out[BLOCK + j], out[2 * BLOCK + j], out[3 * BLOCK + j]
+            pax, pay, paz = out[4 * BLOCK + j], out[5 * BLOCK + j], out[6 * BLOCK + j]
+            pbx, pby, pbz = out[7 * BLOCK + j], out[8 * BLOCK + j], out[9 * BLOCK + j]
         dist[i] = d
         normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
         pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
         pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz
+
+
+@njit(cache=True, error_model="numpy")
+def capsule_capsule_batch(a1, b1, r1, a2, b2, r2, dist, pa, pb, normal):
+    """:func:`capsule_capsule` over N rows (arrays with leading N; a sphere has ``a = b``).
+
+    Blocks of ``BLOCK`` rows are transposed into column scratch, solved by the vectorised common
+    case and written back; the few flagged rows are recomputed by :func:`capsule_pair`, so every
+    row equals :func:`capsule_capsule` on it.
+    """
+    inp = np.zeros(14 * BLOCK)
+    out = np.empty(11 * BLOCK)
+    for start in range(0, dist.shape[0], BLOCK):
+        _capsule_block(a1, b1, r1, a2, b2, r2, dist, pa, pb, normal, start, inp, out)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def capsule_capsule_batch_parallel(a1, b1, r1, a2, b2, r2, dist, pa, pb, normal):
-    """:func:`capsule_capsule_batch` over all cores (``prange``)."""
-    for i in prange(dist.shape[0]):
-        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = capsule_pair(
-            a1[i, 0], a1[i, 1], a1[i, 2], b1[i, 0], b1[i, 1], b1[i, 2], r1[i],
-            a2[i, 0], a2[i, 1], a2[i, 2], b2[i, 0], b2[i, 1], b2[i, 2], r2[i])
-        dist[i] = d
-        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
-        pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
-        pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz
+    """:func:`capsule_capsule_batch` over all cores (``prange`` over blocks, scratch per block)."""
+    n_blocks = (dist.shape[0] + BLOCK - 1) // BLOCK
+    for k in prange(n_blocks):
+        inp = np.zeros(14 * BLOCK)
+        out = np.empty(11 * BLOCK)
+        _capsule_block(a1, b1, r1, a2, b2, r2, dist, pa, pb, normal, k * BLOCK, inp, out)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
