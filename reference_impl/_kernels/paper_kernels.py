@@ -120,28 +120,30 @@ def paper_capsule_pair(p0x, p0y, p0z, p1x, p1y, p1z, rp, q0x, q0y, q0z, q1x, q1y
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _lower_bound(qx, qy, qz, a0, a1, a2, h):
-    """A lower bound of :func:`_surface_candidate` at the local point ``q``.
+    """A lower bound of :func:`_surface_candidate` at the local point ``q`` and its direction.
 
     ``sd(q, E) = max over unit u of (u.q - h_E(u))``, so any ``u`` gives one; the normal of the
-    level set of the conic through ``q`` (``u ~ q / e^2``) makes it tight to second order.
+    level set of the conic through ``q`` (``u ~ q / e^2``) makes it tight to second order. Returns
+    ``(bound, u0, u1, u2)``; ``u`` (zero if undefined) also starts the point-conic iteration.
     """
     if h > 0.0 and abs(qz) <= h:
         ux, uy = qx / (a0 * a0), qy / (a1 * a1)
         un = np.sqrt(ux * ux + uy * uy)
         if not (un > 0.0):
-            return -min(a0, a1)
-        return (ux * qx + uy * qy - np.sqrt((a0 * ux) ** 2 + (a1 * uy) ** 2)) / un
+            return -min(a0, a1), 0.0, 0.0, 0.0
+        return (ux * qx + uy * qy - np.sqrt((a0 * ux) ** 2 + (a1 * uy) ** 2)) / un, ux / un, uy / un, 0.0
     zc = h if qz > 0.0 else -h
     yz = qz - zc
     ux, uy, uz = qx / (a0 * a0), qy / (a1 * a1), yz / (a2 * a2)
     un = np.sqrt(ux * ux + uy * uy + uz * uz)
     if not (un > 0.0):
-        return -min(a0, a1, a2)
-    return (ux * qx + uy * qy + uz * yz - np.sqrt((a0 * ux) ** 2 + (a1 * uy) ** 2 + (a2 * uz) ** 2)) / un
+        return -min(a0, a1, a2), 0.0, 0.0, 0.0
+    return ((ux * qx + uy * qy + uz * yz - np.sqrt((a0 * ux) ** 2 + (a1 * uy) ** 2 + (a2 * uz) ** 2)) / un,
+            ux / un, uy / un, uz / un)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _surface_candidate(qx, qy, qz, a0, a1, a2, h):
+def _surface_candidate(qx, qy, qz, a0, a1, a2, h, g0, g1, g2):
     """Signed distance from a local point to the elliptical capsule by the paper's endpoint rules.
 
     Within the cylinder's z-range: point-ellipse distance in the cross-section (eqs 9-12 for a point).
@@ -151,11 +153,11 @@ def _surface_candidate(qx, qy, qz, a0, a1, a2, h):
     normal (local frame).
     """
     if h > 0.0 and abs(qz) <= h:
-        d, n0, n1 = closest2(a0, a1, qx, qy, 0.0, 0.0)
+        d, n0, n1 = closest2(a0, a1, qx, qy, g0, g1)
         return d, qx - d * n0, qy - d * n1, qz, n0, n1, 0.0
     zc = h if qz > 0.0 else -h
     yz = qz - zc
-    d, n0, n1, n2 = closest3(a0, a1, a2, qx, qy, yz, 0.0, 0.0, 0.0)
+    d, n0, n1, n2 = closest3(a0, a1, a2, qx, qy, yz, g0, g1, g2)
     return d, qx - d * n0, qy - d * n1, yz - d * n2 + zc, n0, n1, n2
 
 
@@ -183,6 +185,7 @@ def paper_ec_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
     # points against the caps at +h and -h, 3-4 the end points; an invalid one keeps lb = inf.
     c0x = c0y = c0z = c1x = c1y = c1z = c2x = c2y = c2z = 0.0
     lb0 = lb1 = lb2 = inf
+    g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
     d3x, d3y, d3z = l1x - l0x, l1y - l0y, l1z - l0z
     length = np.sqrt(d3x * d3x + d3y * d3y + d3z * d3z)
     A2 = a0 * a0
@@ -205,7 +208,7 @@ def paper_ec_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
                 c0y = l0y + k * d3y
                 c0z = l0z + k * d3z
                 if abs(c0z) <= h:
-                    lb0 = _lower_bound(c0x, c0y, c0z, a0, a1, a2, h)
+                    lb0, g00, g01, g02 = _lower_bound(c0x, c0y, c0z, a0, a1, a2, h)
         # Candidates 1-2: the same construction against each cap ellipsoid ("the equations can be
         # adjusted"), in 3-D; for h = 0 both caps are the ellipsoid itself (one candidate).
         alpha3 = alpha + uz * uz * iC2
@@ -222,18 +225,21 @@ def paper_ec_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
                 if (zc > 0.0 and sz > h) or (zc < 0.0 and sz < -h) or (h == 0.0):
                     if cap == 0:
                         c1x, c1y, c1z = sx, sy, sz
-                        lb1 = _lower_bound(sx, sy, sz, a0, a1, a2, h)
+                        lb1, g10, g11, g12 = _lower_bound(sx, sy, sz, a0, a1, a2, h)
                     else:
                         c2x, c2y, c2z = sx, sy, sz
-                        lb2 = _lower_bound(sx, sy, sz, a0, a1, a2, h)
+                        lb2, g20, g21, g22 = _lower_bound(sx, sy, sz, a0, a1, a2, h)
     # Candidates 3-4: the end points (point-ellipse in the z-range, point-ellipsoid on the caps).
-    lb3 = _lower_bound(l0x, l0y, l0z, a0, a1, a2, h)
-    lb4 = _lower_bound(l1x, l1y, l1z, a0, a1, a2, h) if length > 0.0 else inf  # a sphere's ends coincide
+    lb3, g30, g31, g32 = _lower_bound(l0x, l0y, l0z, a0, a1, a2, h)
+    lb4, g40, g41, g42 = _lower_bound(l1x, l1y, l1z, a0, a1, a2, h)
+    if not (length > 0.0):
+        lb4 = inf  # a sphere's ends coincide
     # Solve in order of the lower bounds, stop when the next bound exceeds the best; ties go to the
     # earlier candidate in the paper's order, so the result is that of the sequential scan.
     best = inf
     best_k = 5
     kx = ky = kz = nbx = nby = nbz = cbx = cby = cbz = 0.0
+    g0 = g1 = g2 = 0.0
     for _ in range(5):
         k = 0
         lbk = lb0
@@ -250,19 +256,24 @@ def paper_ec_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
         if k == 0:
             px, py, pz = c0x, c0y, c0z
             lb0 = inf
+            g0, g1, g2 = g00, g01, g02
         elif k == 1:
             px, py, pz = c1x, c1y, c1z
             lb1 = inf
+            g0, g1, g2 = g10, g11, g12
         elif k == 2:
             px, py, pz = c2x, c2y, c2z
             lb2 = inf
+            g0, g1, g2 = g20, g21, g22
         elif k == 3:
             px, py, pz = l0x, l0y, l0z
             lb3 = inf
+            g0, g1, g2 = g30, g31, g32
         else:
             px, py, pz = l1x, l1y, l1z
             lb4 = inf
-        d, qx, qy, qz, n0, n1, n2 = _surface_candidate(px, py, pz, a0, a1, a2, h)  # eqs (9)-(12)
+            g0, g1, g2 = g40, g41, g42
+        d, qx, qy, qz, n0, n1, n2 = _surface_candidate(px, py, pz, a0, a1, a2, h, g0, g1, g2)  # eqs (9)-(12)
         if d < best or (d == best and k < best_k):
             best = d
             best_k = k
