@@ -31,7 +31,8 @@ from pathlib import Path
 
 from .atomic import atomic_write_json
 
-__all__ = ["Row", "load_results", "compare", "merge_best", "format_table", "failed", "main",
+__all__ = ["Row", "load_results", "compare", "merge_best", "format_table", "failed", "main", "targets_table",
+           "latest_results", "TARGETS",
            "DEFAULT_BASELINE", "TOLERANCE", "QUICK_ENV"]
 
 #: The committed baseline (relative to the repository root).
@@ -175,6 +176,65 @@ def format_table(rows: list[Row], tolerance: float = TOLERANCE) -> str:
                  f"fails when a ratio (kernel / coal per call, best rounds) grows by more than {tolerance:.0%}: "
                  + (f"FAILED ({len(bad)}: {', '.join(r.name for r in bad)})" if bad else "passed"))
     return "\n".join(lines)
+
+
+# -- the issue's target table (for the report) ------------------------------------------------------
+
+#: The targets of the performance issue: (row, benchmark name, target, unit, extra_info key of the
+#: best round in that unit). ``ns`` rows are per pair; the dance is seconds, the posture us.
+TARGETS = (
+    ("capsule-capsule, exact", "test_exact_batch[capsule-capsule]", 20.0, "ns/pair", "ns_per_pair_min"),
+    ("sphere-capsule, exact", "test_exact_batch[sphere-capsule]", 15.0, "ns/pair", "ns_per_pair_min"),
+    ("sphere-sphere, exact", "test_exact_batch[sphere-sphere]", 15.0, "ns/pair", "ns_per_pair_min"),
+    ("ellipsoid-capsule, exact", "test_exact_batch[capsule-ellipsoid]", 300.0, "ns/pair", "ns_per_pair_min"),
+    ("elliptical capsule-capsule, exact, separated", "test_exact_split[capsule-elliptical_capsule-separated]",
+     300.0, "ns/pair", "ns_per_pair_min"),
+    ("elliptical capsule-capsule, exact, penetrating", "test_exact_split[capsule-elliptical_capsule-penetrating]",
+     1000.0, "ns/pair", "ns_per_pair_min"),
+    ("paper variant, elliptical capsule-capsule", "test_paper_batch[capsule-elliptical_capsule]", 150.0, "ns/pair",
+     "ns_per_pair_min"),
+    ("full dance, 3602 frames, exact model, variant avoid", "test_dance_full_clip[avoid]", 2.0, "s",
+     "seconds_min"),
+    ("full dance, 3602 frames, exact model, variant avoid+join", "test_dance_full_clip[avoid+join]", 2.0, "s",
+     "seconds_min"),
+    ("full dance, 3602 frames, exact model, variant ours", "test_dance_full_clip[ours]", 2.0, "s",
+     "seconds_min"),
+    ("all collision pairs of one posture, one call", "test_posture_one_call", 20.0, "us", "us_per_posture_min"),
+)
+
+
+def targets_table(path: str | os.PathLike):
+    """The issue's target table filled from a pytest-benchmark JSON file (best rounds).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per target: ``kernel``, ``target``, ``measured``, ``unit``, ``met``,
+        ``coal_ns_per_call`` (coal on the same pairs in the same run), ``ratio_to_coal``
+        (kernel / coal per call; for the posture per posture, for the dance per pair-frame) and
+        ``benchmark``. Targets the file lacks are left out.
+    """
+    import pandas as pd
+
+    data = json.loads(Path(path).read_text())
+    by_name = {b["name"]: b.get("extra_info", {}) for b in data.get("benchmarks", [])}
+    rows = []
+    for label, name, target, unit, key in TARGETS:
+        info = by_name.get(name)
+        if info is None or _finite(info.get(key)) is None:
+            continue
+        measured = info[key]
+        rows.append({"kernel": label, "target": f"<= {target:g} {unit}", "measured": measured, "unit": unit,
+                     "met": bool(measured <= target), "coal_ns_per_call": _finite(info.get("coal_ns_per_call")),
+                     "ratio_to_coal": _finite(info.get("ratio_to_coal")), "benchmark": name})
+    return pd.DataFrame(rows)
+
+
+def latest_results(root: str | os.PathLike | None = None) -> Path | None:
+    """The newest benchmark JSON of ``make bench-check`` / ``make bench`` under ``<root>/.benchmarks``."""
+    base = Path(root) if root is not None else Path(__file__).resolve().parents[1]
+    found = [p for p in (base / ".benchmarks" / "check.json", base / ".benchmarks" / "latest.json") if p.exists()]
+    return max(found, key=lambda p: p.stat().st_mtime) if found else None
 
 
 # -- running the benchmarks -------------------------------------------------------------------------

@@ -137,6 +137,25 @@ def _figures(out: Path, accuracy, dance, clips) -> dict[str, tuple[str, bytes]]:
     return made
 
 
+def _performance_targets():
+    """The performance issue's target table from the newest ``make bench-check`` / ``make bench`` JSON."""
+    import json
+
+    from .benchcheck import latest_results, targets_table
+
+    path = latest_results()
+    title = "Performance targets (benchmarks, coal in the same run)"
+    if path is None:
+        return title, None, "Not measured: run `make bench-check` (or `make bench`) before the report."
+    stamp = json.loads(path.read_text()).get("datetime", "?")
+    return title, targets_table(path), (
+        f"Best rounds of the pytest-benchmark run in `{path.name}` ({stamp}); batches of 100 000 pairs "
+        "(split subsets 20 000), single thread. coal: `coal.distance` once per pair from Python on the same "
+        "pairs in the same run (elliptical capsules as the hull of a fine tessellation); ratio = kernel / coal per "
+        "call (the posture per posture, the dance per pair-frame); `make bench-check` fails when a ratio grows "
+        "by more than 25% against `tests/benchmarks/baseline.json`.")
+
+
 def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, perf, clips) -> None:
     """Write figures, report.md and report.html into ``out``."""
     from .data import CMU_CREDIT
@@ -164,6 +183,7 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
                                       "looked for; see the README's data section."),
         ("Performance (same run)", perf, "Batch kernels (ns per pair) next to coal's per-call distance through "
                                          "the adapter, measured in one process."),
+        _performance_targets(),
         ("Skipped", skipped, None),
     ]
     git = manifest["git"]

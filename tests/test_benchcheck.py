@@ -98,3 +98,19 @@ def test_compare_command_exit_codes(tmp_path, capsys):
     assert benchcheck.main(["compare", str(results), "--baseline", str(base)]) == 0
     assert benchcheck.main(["compare", str(results), "--baseline", str(base), "--quick"]) == 1
     assert "REGRESSED" in capsys.readouterr().out
+
+
+def test_targets_table_fills_the_issue_rows(tmp_path):
+    path = tmp_path / "bench.json"
+    path.write_text(json.dumps({"benchmarks": [
+        {"name": "test_exact_batch[capsule-capsule]", "fullname": "x",
+         "extra_info": {"ns_per_pair_min": 18.0, "coal_ns_per_call": 1200.0, "ratio_to_coal": 0.015}},
+        {"name": "test_dance_full_clip[ours]", "fullname": "y", "extra_info": {"seconds_min": 2.5}},
+        {"name": "test_posture_one_call", "fullname": "z", "extra_info": {"us_per_posture_min": 5.0}},
+    ]}))
+    table = benchcheck.targets_table(path)
+    rows = {r.benchmark: r for r in table.itertuples()}
+    assert set(rows) == {"test_exact_batch[capsule-capsule]", "test_dance_full_clip[ours]", "test_posture_one_call"}
+    assert rows["test_exact_batch[capsule-capsule]"].met and rows["test_exact_batch[capsule-capsule]"].target == "<= 20 ns/pair"
+    assert not rows["test_dance_full_clip[ours]"].met and rows["test_dance_full_clip[ours]"].unit == "s"
+    assert rows["test_posture_one_call"].met
