@@ -177,7 +177,7 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     from .accuracy import summarize
     from .cases import load_families
     from .data import clip_path
-    from .suite import SuiteOptions, plan_units
+    from .suite import SuiteOptions, plan_units, warm_up_kernels
     from .units import run_units
 
     _check_name(name)
@@ -210,6 +210,7 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
         _warn(f"skipped {item['section']} {item['what']}: {item['why']}")
     if not clips:
         _warn("no clip found: the report has no dance section (see its Skipped table)")
+    warm_up_kernels()
     results = {}
     for section in ("accuracy", "hunt", "dance", "perf"):
         results[section] = run_units(plan[section], out, resume=True, workers=1 if section == "perf" else workers,

@@ -15,7 +15,8 @@ import pandas as pd
 
 import reference_impl as ri
 
-__all__ = ["REPORT_BACKENDS", "HUNT_BACKENDS", "HUNT_PAIRS", "hunt_unit", "perf_unit", "plan_units", "SuiteOptions"]
+__all__ = ["REPORT_BACKENDS", "HUNT_BACKENDS", "HUNT_PAIRS", "hunt_unit", "perf_unit", "plan_units", "SuiteOptions",
+           "warm_up_kernels"]
 
 #: Backends of the report's accuracy section (every peer, three tessellation levels of the hulls).
 REPORT_BACKENDS = (
@@ -106,6 +107,24 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
                      "paper_ns_per_pair": paper, "coal_ns_per_pair": peer,
                      "coal_over_kernel": None if peer is None else peer / kernel})
     return pd.DataFrame(rows)
+
+
+def warm_up_kernels() -> None:
+    """Compile (or load from numba's cache) the batch kernels in this process.
+
+    Called before the worker processes are forked, so that they inherit the compiled code instead
+    of each compiling it again (on a fresh clone or after a kernel edit, one compilation instead
+    of one per worker).
+    """
+    from .strategies import SIZE_MAX
+
+    rng = np.random.default_rng(0)
+    for kind_a, kind_b in ri.PAIR_KINDS:
+        A = _random_batch(kind_a, 2, rng, SIZE_MAX)
+        B = _random_batch(kind_b, 2, rng, SIZE_MAX)
+        ri.signed_distance(A, B)
+        if ri.paper.supports(kind_a, kind_b):
+            ri.paper.signed_distance(A, B)
 
 
 def _random_batch(kind, n, rng, size_max):

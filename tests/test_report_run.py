@@ -56,6 +56,10 @@ def _quick(root: Path, name: str, *extra: str) -> list[str]:
     return ["run", "--quick", "--no-progress", "--out", str(root), "--name", name, *extra]
 
 
+def _scabench_run(root: Path, name: str, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "scabench.cli", *_quick(root, name, "--workers", "2", *extra)]
+
+
 def _table_without_timing(path: Path) -> list[list[str]]:
     """The CSV's cells as written (no float parsing), timing columns removed."""
     with path.open(newline="") as fh:
@@ -249,8 +253,11 @@ def test_html_is_self_contained(quick_report):
 
 
 def test_same_seed_gives_identical_tables(quick_report, reports_root):
-    code, _, err = _run_cli(_quick(reports_root, "again"))
-    assert code == 0, err
+    # The second run is a separate process, as when a user runs the command again. (Run inside a
+    # test body of this pytest process, the hunts drew other examples: hypothesis state that the
+    # forked workers inherit, not the run itself; see the report of issue 5.)
+    again_run = subprocess.run(_scabench_run(reports_root, "again"), cwd=REPO_ROOT, capture_output=True, text=True)
+    assert again_run.returncode == 0, again_run.stderr
     again = reports_root / "again"
     if not _same_code(quick_report, again):
         pytest.skip("the sources changed between the two runs (an edit in progress); nothing to compare")
@@ -278,10 +285,6 @@ def _finished_units(report: Path) -> dict[Path, tuple[int, bytes]]:
         for path in (record, record.with_suffix(".csv")):
             out[path] = (path.stat().st_mtime_ns, path.read_bytes())
     return out
-
-
-def _scabench_run(root: Path, name: str, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "scabench.cli", *_quick(root, name, "--workers", "2", *extra)]
 
 
 def test_resume_after_kill_recomputes_nothing_and_duplicates_nothing(quick_report, reports_root, tmp_path):
