@@ -253,9 +253,9 @@ def test_html_is_self_contained(quick_report):
 
 
 def test_same_seed_gives_identical_tables(quick_report, reports_root):
-    # The second run is a separate process, as when a user runs the command again. (Run inside a
-    # test body of this pytest process, the hunts drew other examples: hypothesis state that the
-    # forked workers inherit, not the run itself; see the report of issue 5.)
+    # The second run is a separate process, as when a user runs the command again. Run in-process
+    # from a test body (after the fixture's run), the hunts drew other examples; two runs in one
+    # plain Python process agree, so it is something about running under pytest, not yet found.
     again_run = subprocess.run(_scabench_run(reports_root, "again"), cwd=REPO_ROOT, capture_output=True, text=True)
     assert again_run.returncode == 0, again_run.stderr
     again = reports_root / "again"
