@@ -42,7 +42,7 @@ bench-check-quick: setup ## The quick check CI runs after the tests (smaller bat
 	$(BIN)/python -m scabench.benchcheck check --quick
 
 bench-baseline: setup ## Refresh tests/benchmarks/baseline.json (full and quick ratios) on purpose
-	$(BIN)/python -m scabench.benchcheck baseline
+	$(BIN)/python -m scabench.benchcheck baseline --json .benchmarks/check.json
 	$(BIN)/python -m scabench.benchcheck baseline --quick
 
 clean: ## Remove caches (keeps .venv)

@@ -8,12 +8,12 @@ and fails when a ratio worsened by more than the tolerance (25%).
 
 Noise on a shared machine is handled three ways: every figure is the best round (pytest-benchmark's
 ``min``; coal's best loop), only ratios are compared, and a benchmark that fails the check is run
-once more on its own and its best ratio over both attempts is kept.
+again on its own (up to twice) and its best ratio over the attempts is kept.
 
 Usage::
 
     python -m scabench.benchcheck check [--quick]      # run, compare, exit 1 on a regression
-    python -m scabench.benchcheck baseline [--quick]   # run and (re)write the baseline on purpose
+    python -m scabench.benchcheck baseline [--quick]   # (re)write the baseline on purpose: median of 3 runs
     python -m scabench.benchcheck compare RESULTS.json # compare an existing pytest-benchmark JSON
 """
 
@@ -31,7 +31,8 @@ from pathlib import Path
 
 from .atomic import atomic_write_json
 
-__all__ = ["Row", "load_results", "compare", "merge_best", "format_table", "failed", "main", "targets_table",
+__all__ = ["Row", "load_results", "compare", "merge_best", "median_of_runs", "format_table", "failed", "main",
+           "targets_table",
            "latest_results", "TARGETS",
            "DEFAULT_BASELINE", "TOLERANCE", "QUICK_ENV"]
 
@@ -274,12 +275,25 @@ def _write_baseline(path: Path, section: str, results: dict[str, dict]) -> None:
     atomic_write_json(path, data)
 
 
-def _run(args, tmp: Path) -> dict[str, dict] | None:
-    first = tmp / "run.json"
-    if run_benchmarks(first, args.quick, select=args.select) != 0:
-        print("benchcheck: the benchmark run failed (output above)", file=sys.stderr)
-        return None
-    return load_results(first)
+def median_of_runs(runs: list[dict[str, dict]]) -> dict[str, dict]:
+    """Per benchmark, the run with the median ratio (the baseline is one typical run, not a lucky one)."""
+    out = {}
+    for name in sorted(set().union(*runs)):
+        entries = [r[name] for r in runs if name in r]
+        tracked = sorted((e for e in entries if e["ratio"] is not None), key=lambda e: e["ratio"])
+        out[name] = tracked[(len(tracked) - 1) // 2] if tracked else entries[0]
+    return out
+
+
+def _run(args, tmp: Path, runs: int = 1) -> dict[str, dict] | None:
+    results = []
+    for k in range(runs):
+        path = tmp / ("run.json" if k == 0 else f"run{k}.json")
+        if run_benchmarks(path, args.quick, select=args.select) != 0:
+            print("benchcheck: the benchmark run failed (output above)", file=sys.stderr)
+            return None
+        results.append(load_results(path))
+    return median_of_runs(results)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -299,7 +313,9 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
         p.add_argument("--tolerance", type=float, default=TOLERANCE)
         if name == "check":
-            p.add_argument("--retries", type=int, default=1, help="re-runs of a failing benchmark (default 1)")
+            p.add_argument("--retries", type=int, default=2, help="re-runs of a failing benchmark (default 2)")
+        if name == "baseline":
+            p.add_argument("--runs", type=int, default=3, help="runs whose median ratio is the baseline (default 3)")
     args = parser.parse_args(argv)
     section = "quick" if args.quick else "full"
 
@@ -308,7 +324,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "compare":
             results = load_results(args.results)
         else:
-            results = _run(args, tmp)
+            runs = args.runs if args.command == "baseline" else 1
+            if runs < 1:
+                raise SystemExit("benchcheck: --runs must be >= 1")
+            results = _run(args, tmp, runs)
             if results is None:
                 return 2
             if args.json is not None:
@@ -327,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
             retry = [results[r.name]["nodeid"] for r in failed(rows) if r.name in results]
             if not retry:
                 break
-            print(f"benchcheck: re-running {len(retry)} failing benchmark(s) once more: {', '.join(retry)}",
+            print(f"benchcheck: re-running {len(retry)} failing benchmark(s): {', '.join(retry)}",
                   file=sys.stderr)
             again = tmp / f"retry{attempt}.json"
             if run_benchmarks(again, args.quick, targets=retry) == 0:

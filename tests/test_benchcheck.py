@@ -114,3 +114,9 @@ def test_targets_table_fills_the_issue_rows(tmp_path):
     assert rows["test_exact_batch[capsule-capsule]"].met and rows["test_exact_batch[capsule-capsule]"].target == "<= 20 ns/pair"
     assert not rows["test_dance_full_clip[ours]"].met and rows["test_dance_full_clip[ours]"].unit == "s"
     assert rows["test_posture_one_call"].met
+
+
+def test_baseline_is_the_median_run():
+    runs = [{"a": entry(0.3), "b": entry(None)}, {"a": entry(0.1)}, {"a": entry(0.2), "c": entry(0.5)}]
+    med = benchcheck.median_of_runs(runs)
+    assert med["a"]["ratio"] == 0.2 and med["b"]["ratio"] is None and med["c"]["ratio"] == 0.5

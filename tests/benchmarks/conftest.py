@@ -1,5 +1,7 @@
 """Benchmark fixtures: seeded batches per pair type, built once per session (coal peers: peers.py)."""
 
+import zlib
+
 import numpy as np
 import pytest
 
@@ -42,7 +44,8 @@ def pair_batches():
     def get(kind_a, kind_b, n):
         key = (kind_a, kind_b, n)
         if key not in cache:
-            rng = np.random.default_rng(abs(hash(key)) % 2**32)
+            # crc32, not hash(): str hashes change per process (PYTHONHASHSEED), the batches must not.
+            rng = np.random.default_rng(zlib.crc32(repr(key).encode()))
             cache[key] = (body_sized_batch(kind_a, n, rng), body_sized_batch(kind_b, n, rng))
         return cache[key]
 

@@ -80,17 +80,24 @@ def coal_pairs(A, B, n):
     return [(*coal_geometry(A[i]), *coal_geometry(B[i])) for i in range(min(n, len(A)))]
 
 
-def coal_ns_per_call(prepared, repeats=3):
-    """Best-of-``repeats`` nanoseconds per ``coal.distance`` call over the prepared pairs."""
+def coal_ns_per_call(prepared, repeats=7, min_seconds=0.3, max_loops=200):
+    """Best loop's nanoseconds per ``coal.distance`` call over the prepared pairs.
+
+    At least ``repeats`` loops, and more until ``min_seconds`` have passed (up to ``max_loops``):
+    on a shared machine the best loop of a longer window is the stable figure.
+    """
     import coal
 
     request = coal.DistanceRequest()
     best = np.inf
-    for _ in range(repeats):
+    start = time.perf_counter()
+    for loop in range(max_loops):
         t0 = time.perf_counter()
         for ga, ta, gb, tb in prepared:
             coal.distance(ga, ta, gb, tb, request, coal.DistanceResult())
         best = min(best, time.perf_counter() - t0)
+        if loop + 1 >= repeats and time.perf_counter() - start >= min_seconds:
+            break
     return best / max(len(prepared), 1) * 1e9
 
 

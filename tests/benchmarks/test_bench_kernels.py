@@ -2,7 +2,7 @@
 
 `make bench` runs these. Every benchmark stores in ``extra_info``: ``pairs``, ``ns_per_pair``
 (median round), ``ns_per_pair_min`` (best round), and where coal has a peer ``coal_ns_per_call``
-(best of 3 loops over ``coal.distance``, one Python call per pair) with ``ratio_to_coal``
+(best of 7 loops over ``coal.distance``, one Python call per pair) with ``ratio_to_coal``
 (kernel best / coal per call: the number to track across machines) and ``speedup_vs_coal``.
 Elliptical capsules are compared with coal's ``Convex`` of a fine tessellation (see conftest).
 JIT compilation happens before timing; everything is single-threaded except the ``parallel``
@@ -30,8 +30,8 @@ SLOW_BATCH = 200 if QUICK else 2_000
 #: Separated / penetrating subsets of the elliptical-capsule-capsule pairs.
 SPLIT_BATCH = 5_000 if QUICK else 20_000
 #: Rounds (the best one is what the ratios use): many for the cheap round-shape batches.
-ROUNDS_CHEAP = 20
-ROUNDS = 3 if QUICK else 5
+ROUNDS_CHEAP = 50
+ROUNDS = 5 if QUICK else 7
 PAIR_IDS = ["-".join(p) for p in ri.PAIR_KINDS]
 PAPER_KINDS = [p for p in ri.PAIR_KINDS if ri.paper.supports(*p)]
 
