@@ -148,6 +148,10 @@ def _check_args(budget, time_limit_s) -> None:
         raise ValueError(f"time_limit_s: expected a positive number of seconds, got {time_limit_s!r}")
 
 
+#: Base settings of every hunt: hypothesis' defaults, whatever profile the caller loaded.
+_HUNT_BASE = settings.get_profile("default")
+
+
 def hunt_pair(backend_name: str, pair: tuple[str, str], budget: int = 200, seed: int = 0,
               save: bool = True, found_dir=None, *, isolate: bool = True,
               call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S,
@@ -201,7 +205,8 @@ def _hunt(backend, pair, budget, seed, save, found_dir, time_limit_s, call_timeo
     strategy = pairs(*pair)
     count = [0]
 
-    @settings(max_examples=budget, database=None, deadline=None, derandomize=False, print_blob=False,
+    # parent: the hunt must not inherit the caller's hypothesis profile (a test suite loads its own)
+    @settings(_HUNT_BASE, max_examples=budget, database=None, deadline=None, derandomize=False, print_blob=False,
               phases=[Phase.generate, Phase.target], suppress_health_check=list(HealthCheck))
     @hypothesis_seed(seed)
     @given(strategy)
@@ -261,7 +266,7 @@ def _shrink(queries: _Queries, strategy, worst: dict, budget: int, seed: int):
     if time.monotonic() < queries.end:
         try:
             a, b = find(strategy, lambda ab: queries.error(*ab)[0] >= threshold,
-                        settings=settings(max_examples=budget, database=None, deadline=None,
+                        settings=settings(_HUNT_BASE, max_examples=budget, database=None, deadline=None,
                                           suppress_health_check=list(HealthCheck)),
                         random=random.Random(seed))
         except (NoSuchExample, _OutOfTime):
