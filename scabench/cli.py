@@ -12,6 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .data import ClipNotFoundError
+
 __all__ = ["main", "build_parser"]
 
 DEFAULT_ACCURACY_BACKENDS = (
@@ -350,7 +352,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except ValueError as exc:
+    except (ValueError, ClipNotFoundError) as exc:
         print(f"scabench: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

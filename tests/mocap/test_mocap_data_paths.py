@@ -205,3 +205,16 @@ def test_credit_line():
         "The data used in this project was obtained from mocap.cs.cmu.edu. "
         "The database was created with funding from NSF EIA-0196217."
     )
+
+
+def test_dance_cli_reports_a_missing_clip_without_a_traceback(monkeypatch, capsys):
+    import scabench.dance_run
+    from scabench import cli
+
+    def missing(clip, *args, **kwargs):
+        raise ClipNotFoundError(f"clip {clip} not found; looked in: /nowhere")
+
+    monkeypatch.setattr(scabench.dance_run, "run_dance", missing)
+    assert cli.main(["dance", "--clip", "cmu_94_01_indian_dance", "--out", "/tmp/unused"]) == 2
+    err = capsys.readouterr().err
+    assert "scabench: error: clip cmu_94_01_indian_dance not found" in err and "Traceback" not in err
