@@ -29,7 +29,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .atomic import atomic_write_json
+from .atomic import atomic_write_bytes, atomic_write_json
 
 __all__ = ["Row", "load_results", "compare", "merge_best", "median_of_runs", "format_table", "failed", "main",
            "targets_table",
@@ -331,8 +331,7 @@ def main(argv: list[str] | None = None) -> int:
             if results is None:
                 return 2
             if args.json is not None:
-                args.json.parent.mkdir(parents=True, exist_ok=True)
-                args.json.write_bytes((tmp / "run.json").read_bytes())
+                atomic_write_bytes(args.json, (tmp / "run.json").read_bytes())
         if args.command == "baseline":
             _write_baseline(args.baseline, section, results)
             print(format_table(compare(results, {}, args.tolerance), args.tolerance))
