@@ -52,7 +52,19 @@ def _series(out: Path, clip: str, model: str, variant: str) -> pd.DataFrame | No
     return pd.read_csv(io.BytesIO(gzip.decompress(path.read_bytes())))
 
 
-def _claims(summary, dance, accuracy) -> pd.DataFrame:
+def _correction_step_deg(out: Path, clip: str, model: str, variant: str) -> float:
+    """Largest per-frame step of a variant's correction ``q_variant - q_none`` (deg/frame), NaN if the
+    series are missing. The joint steps of the motion itself come from the clip; a discontinuity the
+    avoidance adds is a step of the correction."""
+    ours, base = _series(out, clip, model, variant), _series(out, clip, model, "none")
+    if ours is None or base is None:
+        return float("nan")
+    cols = [c for c in ours.columns if c.startswith("q:")]
+    correction = ours[cols].to_numpy() - base[cols].to_numpy()
+    return float(np.rad2deg(np.abs(np.diff(correction, axis=0)).max())) if len(correction) > 1 else 0.0
+
+
+def _claims(out: Path, summary, dance, accuracy) -> pd.DataFrame:
     rows = []
     if dance is not None and len(dance):
         paper = dance[(dance["collision_model"] == "paper") & dance["variant"].isin(["avoid", "avoid+join"])]
@@ -65,12 +77,16 @@ def _claims(summary, dance, accuracy) -> pd.DataFrame:
             g = g.set_index("variant")
             if {"avoid", "avoid+join"} <= set(g.index):
                 a, j = g.loc["avoid"], g.loc["avoid+join"]
-                better = j["max_joint_step_rad"] < a["max_joint_step_rad"] and j["jerk_rms_rad_s3"] < a["jerk_rms_rad_s3"]
+                step_a = _correction_step_deg(out, clip, model, "avoid")
+                step_j = _correction_step_deg(out, clip, model, "avoid+join")
+                if step_a == 0.0 and step_j == 0.0:
+                    holds = "no correction needed"
+                else:
+                    holds = "yes" if (step_j < step_a and j["jerk_rms_rad_s3"] < a["jerk_rms_rad_s3"]) else "no"
                 rows.append({"claim": f"the joining function removes the discontinuities ({clip}, {model} model)",
-                             "measured": f"max joint step {np.rad2deg(a['max_joint_step_rad']):.1f} -> "
-                                         f"{np.rad2deg(j['max_joint_step_rad']):.1f} deg/frame; jerk rms "
-                                         f"{a['jerk_rms_rad_s3']:.3g} -> {j['jerk_rms_rad_s3']:.3g} rad/s^3",
-                             "holds": "yes" if better else "no"})
+                             "measured": f"largest step of the correction {step_a:.2f} -> {step_j:.2f} deg/frame; "
+                                         f"jerk rms {a['jerk_rms_rad_s3']:.3g} -> {j['jerk_rms_rad_s3']:.3g} rad/s^3",
+                             "holds": holds})
     if accuracy is not None and len(accuracy):
         p = accuracy[(accuracy.backend == "paper") & (accuracy.status == "ok")
                      & (accuracy.pair == "capsule-elliptical_capsule")]
@@ -161,7 +177,7 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
     from .data import CMU_CREDIT
 
     figs = _figures(out, accuracy, dance, clips)
-    claims = _claims(summary, dance, accuracy)
+    claims = _claims(out, summary, dance, accuracy)
     acc = _accuracy_table(summary)
     dance_cols = ["clip", "collision_model", "variant", "frames", "max_penetration_m", "frames_in_collision",
                   "penetration_integral_m_s", "jerk_rms_rad_s3", "jerk_max_rad_s3", "max_joint_step_rad",

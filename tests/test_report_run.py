@@ -70,13 +70,32 @@ def _table_without_timing(path: Path) -> list[list[str]]:
     return [[cell for i, cell in enumerate(row) if i not in drop] for row in rows]
 
 
+#: FCL's signed GJK/EPA answer for one pair depends on the process's query history: the same pair
+#: asked again gives another answer (3.6e-7 m on deep sphere-sphere pairs, see
+#: tests/backends/test_fcl_history.py). Its rows may differ by this much; every other row must be
+#: byte-identical.
+HISTORY_DEPENDENT = {"fcl": 1e-6}
+
+
+def _within(backend: str, x: str, y: str) -> bool:
+    if backend not in HISTORY_DEPENDENT:
+        return False
+    try:
+        return abs(float(x) - float(y)) <= HISTORY_DEPENDENT[backend]
+    except ValueError:
+        return False
+
+
 def _assert_same_tables(a: Path, b: Path) -> None:
     for table in TABLES:
         rows_a, rows_b = _table_without_timing(a / table), _table_without_timing(b / table)
         assert rows_a[0] == rows_b[0], f"{table}: columns differ"
         assert len(rows_a) == len(rows_b), f"{table}: {len(rows_a)} vs {len(rows_b)} rows"
+        backend = rows_a[0].index("backend") if "backend" in rows_a[0] else None
         for i, (ra, rb) in enumerate(zip(rows_a, rows_b, strict=True)):
-            differing = [(col, x, y) for col, x, y in zip(rows_a[0], ra, rb, strict=True) if x != y]
+            name = ra[backend] if backend is not None else ""
+            differing = [(col, x, y) for col, x, y in zip(rows_a[0], ra, rb, strict=True)
+                         if x != y and not _within(name, x, y)]
             assert not differing, f"{table} row {i} ({ra[0]}): (column, first, second) {differing}"
 
 
