@@ -43,8 +43,11 @@ BENCH_DIR = "tests/benchmarks"
 TOLERANCE = 0.25
 #: Environment variable the benchmark modules read to use their quick sizes.
 QUICK_ENV = "SCABENCH_BENCH_QUICK"
-#: Benchmarks left out of the quick run (no coal ratio, or too slow for a CI step).
-QUICK_DESELECT = "not parallel and not dance"
+#: Benchmarks left out of the quick run: no coal ratio (parallel), too slow for a CI step (dance), or
+#: too few pairs per round in the time a CI step has to be stable (the two-ellipsoid searches, at
+#: ~0.1-0.3 ms a pair; they are tracked by the full check).
+QUICK_DESELECT = ("not parallel and not dance and not ellipsoid-ellipsoid and not ellipsoid-elliptical_capsule "
+                  "and not elliptical_capsule-elliptical_capsule")
 
 STATUS_FAILING = ("REGRESSED", "missing")
 

@@ -9,7 +9,6 @@ rings per cap), built here directly (that module also measures each mesh's Hausd
 costs ~50 ms a shape and is not what is being timed).
 """
 
-import os
 import time
 
 import numpy as np
@@ -18,8 +17,8 @@ import reference_impl as ri
 
 #: Pairs timed for the coal peer (per-call Python loop) of primitive pairs / of pairs with a hull.
 COAL_SAMPLE = 2_000
-#: Hulls are slow to build (scipy ConvexHull per shape); the quick run (CI) builds fewer.
-COAL_HULL_SAMPLE = 100 if os.environ.get("SCABENCH_BENCH_QUICK", "") not in ("", "0") else 200
+#: Pairs with a hull (slow to build: scipy ConvexHull per shape; fewer make the figure noisier).
+COAL_HULL_SAMPLE = 200
 #: Tessellation of the hulls ("fine": vertices per ring, rings per half-ellipsoid cap).
 HULL_AROUND = 48
 HULL_RINGS = 12
@@ -80,7 +79,7 @@ def coal_pairs(A, B, n):
     return [(*coal_geometry(A[i]), *coal_geometry(B[i])) for i in range(min(n, len(A)))]
 
 
-def coal_ns_per_call(prepared, repeats=7, min_seconds=0.3, max_loops=200):
+def coal_ns_per_call(prepared, repeats=7, min_seconds=0.5, max_loops=400):
     """Best loop's nanoseconds per ``coal.distance`` call over the prepared pairs.
 
     At least ``repeats`` loops, and more until ``min_seconds`` have passed (up to ``max_loops``):
