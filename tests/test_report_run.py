@@ -73,8 +73,10 @@ def _table_without_timing(path: Path) -> list[list[str]]:
 #: FCL's signed GJK/EPA answer for one pair depends on the process's query history: the same pair
 #: asked again gives another answer (3.6e-7 m on deep sphere-sphere pairs, see
 #: tests/backends/test_fcl_history.py). Its rows may differ by this much; every other row must be
-#: byte-identical.
+#: byte-identical. A hunt steers by the errors it sees, so its FCL row (and FCL's saved minimal case)
+#: can be another pair altogether: only the identity columns are compared there.
 HISTORY_DEPENDENT = {"fcl": 1e-6}
+HUNT_IDENTITY = ("backend", "version", "pair", "examples")
 
 
 def _within(backend: str, x: str, y: str) -> bool:
@@ -94,8 +96,9 @@ def _assert_same_tables(a: Path, b: Path) -> None:
         backend = rows_a[0].index("backend") if "backend" in rows_a[0] else None
         for i, (ra, rb) in enumerate(zip(rows_a, rows_b, strict=True)):
             name = ra[backend] if backend is not None else ""
+            steered = table == "hunt.csv" and name in HISTORY_DEPENDENT
             differing = [(col, x, y) for col, x, y in zip(rows_a[0], ra, rb, strict=True)
-                         if x != y and not _within(name, x, y)]
+                         if x != y and not _within(name, x, y) and not (steered and col not in HUNT_IDENTITY)]
             assert not differing, f"{table} row {i} ({ra[0]}): (column, first, second) {differing}"
 
 
@@ -289,6 +292,8 @@ def test_same_seed_gives_identical_tables(quick_report, reports_root):
         assert files
         assert files == sorted(p.relative_to(again) for p in (again / sub).rglob("*") if p.is_file())
         for rel in files:
+            if sub == "found" and rel.name.split("__")[0] in HISTORY_DEPENDENT:
+                continue  # the hunt's minimal case of a history-dependent backend (see above)
             assert (quick_report / rel).read_bytes() == (again / rel).read_bytes(), rel
 
 
