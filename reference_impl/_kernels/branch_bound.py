@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .h_value import support_value
 from .vec import dot3, norm3
 
 #: Cube-face cells per side at the start (6 * 4 * 4 = 96 cells of angular radius < 0.4 rad).
@@ -225,19 +226,6 @@ def _cell_cap(face, s0, t0, size, centre, corner):
 
 
 @njit(cache=True)
-def _value(u, c, r, L, ne, S, k):
-    h = dot3(c, u) + r
-    for e in range(ne):
-        y0 = L[e, 0, 0] * u[0] + L[e, 1, 0] * u[1] + L[e, 2, 0] * u[2]
-        y1 = L[e, 0, 1] * u[0] + L[e, 1, 1] * u[1] + L[e, 2, 1] * u[2]
-        y2 = L[e, 0, 2] * u[0] + L[e, 1, 2] * u[1] + L[e, 2, 2] * u[2]
-        h += np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
-    for j in range(k):
-        h += abs(dot3(S[j], u))
-    return h
-
-
-@njit(cache=True)
 def _probe(u, c, r, L, ne, S, k, best, ubest, margin):
     """``H`` at ``u`` (normalised in place); replaces the best if lower by more than ``margin`` (the caller's
     best is usually a polished minimiser, which a point of equal value to the last bits must not
@@ -247,7 +235,7 @@ def _probe(u, c, r, L, ne, S, k, best, ubest, margin):
         return best
     for i in range(3):
         u[i] /= n
-    h = _value(u, c, r, L, ne, S, k)
+    h = support_value(u, c, r, L, ne, S, k)
     if h < best - margin:
         for i in range(3):
             ubest[i] = u[i]

@@ -546,6 +546,19 @@ def ec_round_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
             mwx - xi2 * swx - rr * nx, mwy - xi2 * swy - rr * ny, mwz - xi2 * swz - rr * nz)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _ec_round_row(C, R, D, h, P0, P1, r, sg, dist, pa, pb, normal, i):
+    """Row ``i`` of :func:`ec_round_batch` (``sg`` multiplies the written normal)."""
+    d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = ec_round_pair(
+        C[i, 0], C[i, 1], C[i, 2], R[i, 0, 0], R[i, 0, 1], R[i, 0, 2], R[i, 1, 0], R[i, 1, 1],
+        R[i, 1, 2], R[i, 2, 0], R[i, 2, 1], R[i, 2, 2], D[i, 0], D[i, 1], D[i, 2], h[i],
+        P0[i, 0], P0[i, 1], P0[i, 2], P1[i, 0], P1[i, 1], P1[i, 2], r[i])
+    dist[i] = d
+    normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
+    pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
+    pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz
+
+
 @njit(cache=True, error_model="numpy")
 def ec_round_batch(C, R, D, h, P0, P1, r, flip, dist, pa, pb, normal):
     """:func:`ec_round_pair` over N rows (a sphere is a capsule with ``P0 = P1``, an ellipsoid has
@@ -553,14 +566,7 @@ def ec_round_batch(C, R, D, h, P0, P1, r, flip, dist, pa, pb, normal):
     negates the written normal (for pairs whose first shape is the capsule)."""
     sg = -1.0 if flip else 1.0
     for i in range(dist.shape[0]):
-        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = ec_round_pair(
-            C[i, 0], C[i, 1], C[i, 2], R[i, 0, 0], R[i, 0, 1], R[i, 0, 2], R[i, 1, 0], R[i, 1, 1],
-            R[i, 1, 2], R[i, 2, 0], R[i, 2, 1], R[i, 2, 2], D[i, 0], D[i, 1], D[i, 2], h[i],
-            P0[i, 0], P0[i, 1], P0[i, 2], P1[i, 0], P1[i, 1], P1[i, 2], r[i])
-        dist[i] = d
-        normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
-        pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
-        pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz
+        _ec_round_row(C, R, D, h, P0, P1, r, sg, dist, pa, pb, normal, i)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -568,11 +574,4 @@ def ec_round_batch_parallel(C, R, D, h, P0, P1, r, flip, dist, pa, pb, normal):
     """:func:`ec_round_batch` over all cores (``prange``)."""
     sg = -1.0 if flip else 1.0
     for i in prange(dist.shape[0]):
-        d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = ec_round_pair(
-            C[i, 0], C[i, 1], C[i, 2], R[i, 0, 0], R[i, 0, 1], R[i, 0, 2], R[i, 1, 0], R[i, 1, 1],
-            R[i, 1, 2], R[i, 2, 0], R[i, 2, 1], R[i, 2, 2], D[i, 0], D[i, 1], D[i, 2], h[i],
-            P0[i, 0], P0[i, 1], P0[i, 2], P1[i, 0], P1[i, 1], P1[i, 2], r[i])
-        dist[i] = d
-        normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
-        pa[i, 0], pa[i, 1], pa[i, 2] = pax, pay, paz
-        pb[i, 0], pb[i, 1], pb[i, 2] = pbx, pby, pbz
+        _ec_round_row(C, R, D, h, P0, P1, r, sg, dist, pa, pb, normal, i)
