@@ -33,6 +33,7 @@ import pytest
 from scabench import cli
 from scabench.cases import default_family_paths
 from scabench.data import CMU_CREDIT, load_clip_registry
+from scabench.hunt import NOISE_M
 from scabench.report import MANIFEST_KEYS, REPO_ROOT, TABLES, TIMING_COLUMNS
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -88,6 +89,18 @@ def _within(backend: str, x: str, y: str) -> bool:
         return False
 
 
+def _below_noise(columns: list[str], ra: list[str], rb: list[str]) -> bool:
+    """A hunt whose worst error is below the hunter's noise floor in both runs found rounding only
+    (e.g. the paper method on capsule pairs, where it is exact): which pair showed the largest
+    rounding, 0 or 1 ulp, is not a result, and was seen to differ between a run inside pytest and one
+    outside it. Such rows are compared on their identity columns."""
+    i = columns.index("worst_abs_error")
+    try:
+        return max(float(ra[i]), float(rb[i])) < NOISE_M
+    except ValueError:
+        return False
+
+
 def _assert_same_tables(a: Path, b: Path) -> None:
     for table in TABLES:
         rows_a, rows_b = _table_without_timing(a / table), _table_without_timing(b / table)
@@ -96,7 +109,7 @@ def _assert_same_tables(a: Path, b: Path) -> None:
         backend = rows_a[0].index("backend") if "backend" in rows_a[0] else None
         for i, (ra, rb) in enumerate(zip(rows_a, rows_b, strict=True)):
             name = ra[backend] if backend is not None else ""
-            steered = table == "hunt.csv" and name in HISTORY_DEPENDENT
+            steered = table == "hunt.csv" and (name in HISTORY_DEPENDENT or _below_noise(rows_a[0], ra, rb))
             differing = [(col, x, y) for col, x, y in zip(rows_a[0], ra, rb, strict=True)
                          if x != y and not _within(name, x, y) and not (steered and col not in HUNT_IDENTITY)]
             assert not differing, f"{table} row {i} ({ra[0]}): (column, first, second) {differing}"
