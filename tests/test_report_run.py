@@ -132,10 +132,13 @@ def reports_root(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def quick_report(reports_root) -> Path:
-    code, out, err = _run_cli(_quick(reports_root, "smoke"))
-    assert code == 0, err
-    assert "Traceback" not in err
-    assert "report.md" in out
+    # Its own process, as a user runs it: a hunt run inside this pytest process, after the other
+    # hypothesis tests, was seen to explore other examples than the same hunt in a fresh process
+    # (clean-clone CI run), which would make the determinism comparison below meaningless.
+    run = subprocess.run(_scabench_run(reports_root, "smoke"), cwd=REPO_ROOT, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "Traceback" not in run.stderr
+    assert "report.md" in run.stdout
     return reports_root / "smoke"
 
 
@@ -288,9 +291,7 @@ def test_html_is_self_contained(quick_report):
 
 
 def test_same_seed_gives_identical_tables(quick_report, reports_root):
-    # The second run is a separate process, as when a user runs the command again. Run in-process
-    # from a test body (after the fixture's run), the hunts drew other examples; two runs in one
-    # plain Python process agree, so it is something about running under pytest, not yet found.
+    # The second run is a separate process too, as when a user runs the command again.
     again_run = subprocess.run(_scabench_run(reports_root, "again"), cwd=REPO_ROOT, capture_output=True, text=True)
     assert again_run.returncode == 0, again_run.stderr
     again = reports_root / "again"
