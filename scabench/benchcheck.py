@@ -34,13 +34,16 @@ from .atomic import atomic_write_bytes, atomic_write_json
 __all__ = ["Row", "load_results", "compare", "merge_best", "median_of_runs", "format_table", "failed", "main",
            "targets_table",
            "latest_results", "TARGETS",
-           "DEFAULT_BASELINE", "TOLERANCE", "QUICK_ENV"]
+           "DEFAULT_BASELINE", "TOLERANCE", "NOISE_FLOOR_NS", "QUICK_ENV"]
 
 #: The committed baseline (relative to the repository root).
 DEFAULT_BASELINE = Path("tests/benchmarks/baseline.json")
 BENCH_DIR = "tests/benchmarks"
 #: A ratio may grow by this fraction before the check fails.
 TOLERANCE = 0.25
+#: A regression must also cost this much more time per pair: the fastest kernels (sphere-sphere at
+#: ~6 ns, memory-bound) move by 1-2 ns between runs on a shared machine, which is over 25% of them.
+NOISE_FLOOR_NS = 2.0
 #: Environment variable the benchmark modules read to use their quick sizes.
 QUICK_ENV = "SCABENCH_BENCH_QUICK"
 #: Benchmarks left out of the quick run: no coal ratio (parallel), too slow for a CI step (dance), or
@@ -125,7 +128,8 @@ def compare(results: dict[str, dict], baseline: dict[str, dict], tolerance: floa
     baseline : dict
         ``name -> {"ratio", ...}``: one section of the baseline file.
     tolerance : float
-        A ratio above ``baseline * (1 + tolerance)`` is a regression.
+        A ratio above ``baseline * (1 + tolerance)`` is a regression, unless the extra time is under
+        :data:`NOISE_FLOOR_NS` per pair (the limit is raised by ``NOISE_FLOOR_NS / coal_ns``).
 
     Returns
     -------
@@ -143,7 +147,7 @@ def compare(results: dict[str, dict], baseline: dict[str, dict], tolerance: floa
             status = "untracked"
         elif base is None:
             status = "new"
-        elif ratio > base * (1.0 + tolerance):
+        elif ratio > base * (1.0 + tolerance) + _floor(entry.get("coal_ns")):
             status = "REGRESSED"
         elif ratio < base / (1.0 + tolerance):
             status = "improved"
@@ -153,6 +157,11 @@ def compare(results: dict[str, dict], baseline: dict[str, dict], tolerance: floa
     for name in sorted(set(baseline) - set(results)):
         rows.append(Row(name, None, None, None, _finite(baseline[name].get("ratio")), "missing"))
     return rows
+
+
+def _floor(coal_ns) -> float:
+    coal = _finite(coal_ns)
+    return NOISE_FLOOR_NS / coal if coal is not None and coal > 0.0 else 0.0
 
 
 def failed(rows: list[Row]) -> list[Row]:

@@ -8,7 +8,8 @@ from scabench import benchcheck
 from scabench.benchcheck import Row, compare, failed, format_table, load_results, merge_best
 
 
-def entry(ratio, ns=10.0, coal=1000.0, nodeid="tests/benchmarks/x.py::t"):
+def entry(ratio, ns=10_000.0, coal=1e6, nodeid="tests/benchmarks/x.py::t"):
+    """A result; by default a slow kernel, far above the noise floor."""
     return {"nodeid": nodeid, "ns_per_pair": ns, "coal_ns": coal, "ratio": ratio}
 
 
@@ -26,6 +27,14 @@ def test_statuses_against_the_baseline():
                                "fresh": "new", "no_peer": "untracked", "gone": "missing"}
     assert [r.name for r in failed(rows)] == ["worse", "gone"]
     assert next(r for r in rows if r.name == "worse").change == pytest.approx(0.26)
+
+
+def test_a_fast_kernel_must_also_lose_more_than_the_noise_floor():
+    """sphere-sphere at ~6 ns against coal's ~1 us per call: 1.7 ns more is +34% but noise."""
+    base = {"ss": {"ratio": 0.0055}}
+    assert status_of(compare({"ss": entry(0.0074, ns=7.2, coal=974.0)}, base)) == {"ss": "ok"}
+    limit = 0.0055 * 1.25 + benchcheck.NOISE_FLOOR_NS / 974.0
+    assert status_of(compare({"ss": entry(limit * 1.01, coal=974.0)}, base)) == {"ss": "REGRESSED"}
 
 
 def test_no_failure_without_regression():
@@ -83,7 +92,7 @@ def test_baseline_round_trip_keeps_only_ratios_with_a_peer(tmp_path):
     path = tmp_path / "baseline.json"
     benchcheck._write_baseline(path, "quick", {"a": entry(0.1), "b": entry(None)})
     benchcheck._write_baseline(path, "full", {"a": entry(0.2)})
-    assert benchcheck._read_baseline(path, "quick") == {"a": {"ratio": 0.1, "ns_per_pair": 10.0, "coal_ns": 1000.0}}
+    assert benchcheck._read_baseline(path, "quick") == {"a": {"ratio": 0.1, "ns_per_pair": 10_000.0, "coal_ns": 1e6}}
     assert benchcheck._read_baseline(path, "full")["a"]["ratio"] == 0.2
     assert benchcheck._read_baseline(tmp_path / "none.json", "full") == {}
 
@@ -91,7 +100,7 @@ def test_baseline_round_trip_keeps_only_ratios_with_a_peer(tmp_path):
 def test_compare_command_exit_codes(tmp_path, capsys):
     results = tmp_path / "r.json"
     results.write_text(json.dumps({"benchmarks": [
-        {"name": "t", "fullname": "m.py::t", "extra_info": {"ns_per_pair_min": 1.0, "coal_ns_per_call": 100.0,
+        {"name": "t", "fullname": "m.py::t", "extra_info": {"ns_per_pair_min": 1e4, "coal_ns_per_call": 1e6,
                                                               "ratio_to_coal": 0.01}}]}))
     base = tmp_path / "baseline.json"
     base.write_text(json.dumps({"full": {"t": {"ratio": 0.01}}, "quick": {"t": {"ratio": 0.005}}}))
