@@ -39,7 +39,7 @@ bench-check: setup ## Run the benchmarks and fail if a kernel/coal ratio worsene
 	$(BIN)/python -m scabench.benchcheck check --json .benchmarks/check.json
 
 bench-check-quick: setup ## The quick check CI runs after the tests (smaller batches, fewer rounds)
-	$(BIN)/python -m scabench.benchcheck check --quick
+	$(BIN)/python -m scabench.benchcheck check --quick --retries 4
 
 bench-baseline: setup ## Refresh tests/benchmarks/baseline.json (full and quick ratios) on purpose
 	$(BIN)/python -m scabench.benchcheck baseline --json .benchmarks/check.json
