@@ -52,16 +52,21 @@ def _series(out: Path, clip: str, model: str, variant: str) -> pd.DataFrame | No
     return pd.read_csv(io.BytesIO(gzip.decompress(path.read_bytes())))
 
 
-def _correction_step_deg(out: Path, clip: str, model: str, variant: str) -> float:
-    """Largest per-frame step of a variant's correction ``q_variant - q_none`` (deg/frame), NaN if the
-    series are missing. The joint steps of the motion itself come from the clip; a discontinuity the
+def _correction_steps_deg(out: Path, clip: str, model: str, variants) -> dict[str, float]:
+    """Largest per-frame step of each variant's correction ``q_variant - q_none`` (deg/frame), NaN where
+    the series are missing. The joint steps of the motion itself come from the clip; a discontinuity the
     avoidance adds is a step of the correction."""
-    ours, base = _series(out, clip, model, variant), _series(out, clip, model, "none")
-    if ours is None or base is None:
-        return float("nan")
-    cols = [c for c in ours.columns if c.startswith("q:")]
-    correction = ours[cols].to_numpy() - base[cols].to_numpy()
-    return float(np.rad2deg(np.abs(np.diff(correction, axis=0)).max())) if len(correction) > 1 else 0.0
+    base = _series(out, clip, model, "none")
+    steps = {}
+    for variant in variants:
+        ours = _series(out, clip, model, variant)
+        if ours is None or base is None:
+            steps[variant] = float("nan")
+            continue
+        cols = [c for c in ours.columns if c.startswith("q:")]
+        correction = ours[cols].to_numpy() - base[cols].to_numpy()
+        steps[variant] = float(np.rad2deg(np.abs(np.diff(correction, axis=0)).max())) if len(correction) > 1 else 0.0
+    return steps
 
 
 def _claims(out: Path, summary, dance, accuracy) -> pd.DataFrame:
@@ -77,8 +82,8 @@ def _claims(out: Path, summary, dance, accuracy) -> pd.DataFrame:
             g = g.set_index("variant")
             if {"avoid", "avoid+join"} <= set(g.index):
                 a, j = g.loc["avoid"], g.loc["avoid+join"]
-                step_a = _correction_step_deg(out, clip, model, "avoid")
-                step_j = _correction_step_deg(out, clip, model, "avoid+join")
+                steps = _correction_steps_deg(out, clip, model, ("avoid", "avoid+join"))
+                step_a, step_j = steps["avoid"], steps["avoid+join"]
                 if step_a == 0.0 and step_j == 0.0:
                     holds = "no correction needed"
                 else:

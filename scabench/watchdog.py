@@ -67,6 +67,27 @@ _POLL_S = 0.2
 _KILL_WAIT_S = 5.0
 
 
+def _ask_to_exit(process, conn) -> None:
+    """Ask a live worker to stop (``None`` on its pipe) and give it time to."""
+    if process is not None and process.is_alive():
+        try:
+            conn.send(None)
+            process.join(timeout=_KILL_WAIT_S)
+        except OSError:
+            pass
+
+
+def _terminate(process) -> None:
+    """Terminate a worker process (kill it if it does not stop); nothing if it never started."""
+    if process is None or process.pid is None:
+        return
+    process.terminate()
+    process.join(timeout=_KILL_WAIT_S)
+    if process.is_alive():
+        process.kill()
+        process.join()
+
+
 class KnownHang(Exception):
     """Raised instead of repeating a query that never returned in an earlier worker."""
 
@@ -242,13 +263,7 @@ class Watchdog:
 
     def _kill(self):
         process, self.process = self.process, None
-        if process is None or process.pid is None:  # never started
-            return
-        process.terminate()
-        process.join(timeout=_KILL_WAIT_S)
-        if process.is_alive():
-            process.kill()
-            process.join()
+        _terminate(process)
 
     def run(self, backend_name: str, pair: tuple[str, str], func: Callable, kwargs: dict,
             avoid: list | None = None) -> tuple[str, object]:
@@ -302,12 +317,7 @@ class Watchdog:
 
     def close(self):
         """Stop the worker and remove its folder."""
-        if self.process is not None and self.process.is_alive():
-            try:
-                self.conn.send(None)
-                self.process.join(timeout=_KILL_WAIT_S)
-            except OSError:
-                pass
+        _ask_to_exit(self.process, self.conn)
         self._kill()
         shutil.rmtree(self.folder, ignore_errors=True)
 
@@ -428,13 +438,7 @@ class RemoteBackend:
         if self.conn is not None:
             self.conn.close()
             self.conn = None
-        if process is None or process.pid is None:
-            return
-        process.terminate()
-        process.join(timeout=_KILL_WAIT_S)
-        if process.is_alive():
-            process.kill()
-            process.join()
+        _terminate(process)
 
     def _call(self, A, B, timeout_s: float):
         if self.process is None or not self.process.is_alive():
@@ -480,12 +484,7 @@ class RemoteBackend:
 
     def close(self) -> None:
         """Stop the worker."""
-        if self.process is not None and self.process.is_alive():
-            try:
-                self.conn.send(None)
-                self.process.join(timeout=_KILL_WAIT_S)
-            except OSError:
-                pass
+        _ask_to_exit(self.process, self.conn)
         self._kill()
 
 

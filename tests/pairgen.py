@@ -48,6 +48,7 @@ import reference_impl as ri
 from reference_impl import PAIR_KINDS
 
 __all__ = [
+    "EQUIVALENCES",
     "CATEGORIES",
     "DEFAULT_N",
     "SLOW_N",
@@ -71,6 +72,14 @@ TOUCH_TOL = 1e-12
 DEFAULT_N = 30  # pairs per pair type and category in the default (``make test``) run
 SLOW_N = 400  # ... in the slow run: 5 x 400 = 2000 pairs per pair type
 DEFAULT_SEED = 0
+
+#: The equivalent forms every kernel must honour (each built by the closed-form and property tests).
+EQUIVALENCES = (
+    "zero-length capsule == sphere",
+    "half_length=0 elliptical capsule == ellipsoid",
+    "a=b=c elliptical capsule == capsule",
+    "a=b=c ellipsoid == sphere",
+)
 # cheap oracle settings while a pair is being moved towards its target (the final measurement is full)
 _LIGHT = {"n_directions": 1500, "n_starts": 2, "n_circle": 360, "nm_rounds": (80, 60)}
 

@@ -24,7 +24,7 @@ from oracle import (
 )
 from pairgen import DEFAULT_N as SHARED_N
 from pairgen import DEFAULT_SEED as SHARED_SEED
-from pairgen import build_shape, cached_pairs, random_shapes, rotation_from_quaternion, translate
+from pairgen import EQUIVALENCES, build_shape, cached_pairs, random_shapes, rotation_from_quaternion, translate
 
 import reference_impl as ri
 from reference_impl import PAIR_KINDS
@@ -381,13 +381,6 @@ def _equivalent_pairs(name: str, n: int, rng):
         return ri.Ellipsoid(c, R, np.stack([r, r, r], 1)), ri.Sphere(c, r), c
     raise ValueError(name)
 
-
-EQUIVALENCES = (
-    "zero-length capsule == sphere",
-    "half_length=0 elliptical capsule == ellipsoid",
-    "a=b=c elliptical capsule == capsule",
-    "a=b=c ellipsoid == sphere",
-)
 
 
 @pytest.mark.parametrize("other", OTHER_KINDS)

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from oracle import closest_points, g_value, shape_size, surface_residual
-from pairgen import translate
+from pairgen import EQUIVALENCES, translate
 from strategies import pairs, points, rotations, round_shapes, shapes, unit_vectors
 
 import reference_impl as ri
@@ -239,13 +239,6 @@ def _equivalent(name: str, draw):
         return ri.Ellipsoid(c, R, [r, r, r]), ri.Sphere(c, r), c
     raise ValueError(name)
 
-
-EQUIVALENCES = (
-    "zero-length capsule == sphere",
-    "half_length=0 elliptical capsule == ellipsoid",
-    "a=b=c elliptical capsule == capsule",
-    "a=b=c ellipsoid == sphere",
-)
 
 
 @pytest.mark.parametrize("other", ("sphere", "capsule", "ellipsoid", "elliptical_capsule"))
