@@ -42,7 +42,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._kernels.paper_kernels import paper_capsule_batch, paper_ec_capsule_batch
+from ._kernels.paper_block import paper_ec_capsule_batch
+from ._kernels.paper_kernels import paper_capsule_batch
 from .distance import _broadcast_pair
 from .result import DistanceResult
 from .shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere

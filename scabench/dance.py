@@ -190,7 +190,8 @@ class PairEvaluator:
 
     def _paper(self, poses, rows, d, p1, p2, n12, lead):
         """Replace the exact numbers by the paper's where the paper defines the pair."""
-        from reference_impl._kernels.paper_kernels import paper_capsule_batch, paper_ec_capsule_batch
+        from reference_impl._kernels.paper_block import paper_ec_capsule_batch
+        from reference_impl._kernels.paper_kernels import paper_capsule_batch
 
         reps = int(np.prod(lead)) if lead else 1
         tile = lambda mask: np.tile(mask, reps)  # noqa: E731

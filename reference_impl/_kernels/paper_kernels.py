@@ -119,27 +119,25 @@ def paper_capsule_pair(p0x, p0y, p0z, p1x, p1y, p1z, rp, q0x, q0y, q0z, q1x, q1y
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _lower_bound(qx, qy, qz, a0, a1, a2, h):
+def _lower_bound(qx, qy, qz, a0, a1, a2, h, iA2, iB2, iC2):
     """A lower bound of :func:`_surface_candidate` at the local point ``q`` and its direction.
 
     ``sd(q, E) = max over unit u of (u.q - h_E(u))``, so any ``u`` gives one; the normal of the
-    level set of the conic through ``q`` (``u ~ q / e^2``) makes it tight to second order. Returns
-    ``(bound, u0, u1, u2)``; ``u`` (zero if undefined) also starts the point-conic iteration.
+    level set of the conic through ``q`` (``u ~ q / e^2``) makes it tight to second order. ``iA2``,
+    ``iB2``, ``iC2`` are ``1 / a^2``. Returns ``(bound, u0, u1, u2)``; ``u`` (zero if undefined) also
+    starts the point-conic iteration. Written without branches: the blocked batch
+    (:mod:`paper_block`) runs it vectorised.
     """
-    if h > 0.0 and abs(qz) <= h:
-        ux, uy = qx / (a0 * a0), qy / (a1 * a1)
-        un = np.sqrt(ux * ux + uy * uy)
-        if not (un > 0.0):
-            return -min(a0, a1), 0.0, 0.0, 0.0
-        return (ux * qx + uy * qy - np.sqrt((a0 * ux) ** 2 + (a1 * uy) ** 2)) / un, ux / un, uy / un, 0.0
+    cyl = (h > 0.0) & (abs(qz) <= h)
     zc = h if qz > 0.0 else -h
-    yz = qz - zc
-    ux, uy, uz = qx / (a0 * a0), qy / (a1 * a1), yz / (a2 * a2)
+    yz = 0.0 if cyl else qz - zc
+    ux, uy, uz = qx * iA2, qy * iB2, yz * iC2
     un = np.sqrt(ux * ux + uy * uy + uz * uz)
-    if not (un > 0.0):
-        return -min(a0, a1, a2), 0.0, 0.0, 0.0
-    return ((ux * qx + uy * qy + uz * yz - np.sqrt((a0 * ux) ** 2 + (a1 * uy) ** 2 + (a2 * uz) ** 2)) / un,
-            ux / un, uy / un, uz / un)
+    ok = un > 0.0
+    iun = 1.0 / (un if ok else 1.0)
+    bound = (ux * qx + uy * qy + uz * yz - np.sqrt((a0 * ux) ** 2 + (a1 * uy) ** 2 + (a2 * uz) ** 2)) * iun
+    degenerate = -min(a0, a1) if cyl else -min(a0, a1, a2)
+    return (bound if ok else degenerate), ux * iun, uy * iun, uz * iun
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -190,12 +188,12 @@ def paper_ec_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
     length = np.sqrt(d3x * d3x + d3y * d3y + d3z * d3z)
     A2 = a0 * a0
     B2 = a1 * a1
+    # (reciprocals once: the expressions are the paper's, evaluated with multiplications)
+    iA2 = 1.0 / A2
+    iB2 = 1.0 / B2
+    iC2 = 1.0 / (a2 * a2)
     if length > 0.0:
-        # (reciprocals once: the expressions are the paper's, evaluated with multiplications)
         il = 1.0 / length
-        iA2 = 1.0 / A2
-        iB2 = 1.0 / B2
-        iC2 = 1.0 / (a2 * a2)
         ux, uy, uz = d3x * il, d3y * il, d3z * il  # eqs (5)-(6): 3-D unit direction, x and y parts
         # Candidate 0: the turning point of eq (8) on the axis projected into the cross-section.
         alpha = ux * ux * iA2 + uy * uy * iB2
@@ -208,7 +206,7 @@ def paper_ec_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
                 c0y = l0y + k * d3y
                 c0z = l0z + k * d3z
                 if abs(c0z) <= h:
-                    lb0, g00, g01, g02 = _lower_bound(c0x, c0y, c0z, a0, a1, a2, h)
+                    lb0, g00, g01, g02 = _lower_bound(c0x, c0y, c0z, a0, a1, a2, h, iA2, iB2, iC2)
         # Candidates 1-2: the same construction against each cap ellipsoid ("the equations can be
         # adjusted"), in 3-D; for h = 0 both caps are the ellipsoid itself (one candidate).
         alpha3 = alpha + uz * uz * iC2
@@ -225,13 +223,13 @@ def paper_ec_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
                 if (zc > 0.0 and sz > h) or (zc < 0.0 and sz < -h) or (h == 0.0):
                     if cap == 0:
                         c1x, c1y, c1z = sx, sy, sz
-                        lb1, g10, g11, g12 = _lower_bound(sx, sy, sz, a0, a1, a2, h)
+                        lb1, g10, g11, g12 = _lower_bound(sx, sy, sz, a0, a1, a2, h, iA2, iB2, iC2)
                     else:
                         c2x, c2y, c2z = sx, sy, sz
-                        lb2, g20, g21, g22 = _lower_bound(sx, sy, sz, a0, a1, a2, h)
+                        lb2, g20, g21, g22 = _lower_bound(sx, sy, sz, a0, a1, a2, h, iA2, iB2, iC2)
     # Candidates 3-4: the end points (point-ellipse in the z-range, point-ellipsoid on the caps).
-    lb3, g30, g31, g32 = _lower_bound(l0x, l0y, l0z, a0, a1, a2, h)
-    lb4, g40, g41, g42 = _lower_bound(l1x, l1y, l1z, a0, a1, a2, h)
+    lb3, g30, g31, g32 = _lower_bound(l0x, l0y, l0z, a0, a1, a2, h, iA2, iB2, iC2)
+    lb4, g40, g41, g42 = _lower_bound(l1x, l1y, l1z, a0, a1, a2, h, iA2, iB2, iC2)
     if not (length > 0.0):
         lb4 = inf  # a sphere's ends coincide
     # Solve in order of the lower bounds, stop when the next bound exceeds the best; ties go to the
@@ -327,8 +325,9 @@ def paper_capsule_batch(a0, a1, ra, b0, b1, rb, dist, pa, pb, normal):
 
 
 @njit(cache=True, error_model="numpy")
-def paper_ec_capsule_batch(center, R, D, h, p0, p1, r, dist, pa, pb, normal):
-    """:func:`paper_ec_pair` over N pairs (arrays with leading N)."""
+def paper_ec_capsule_rows(center, R, D, h, p0, p1, r, dist, pa, pb, normal):
+    """:func:`paper_ec_pair` over N pairs (arrays with leading N), row by row: the reference the
+    blocked batch (:func:`paper_block.paper_ec_capsule_batch`) is tested against."""
     for i in range(dist.shape[0]):
         d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = paper_ec_pair(
             center[i, 0], center[i, 1], center[i, 2], R[i, 0, 0], R[i, 0, 1], R[i, 0, 2], R[i, 1, 0], R[i, 1, 1],
