@@ -89,7 +89,7 @@ def dance_unit(clip: str, collision_model: str, variant: str, series_path: str |
 
 
 def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_dir: str | Path = "reports/dance",
-              config: DanceConfig = DanceConfig(), progress: bool = True) -> dict:
+              config: DanceConfig | None = None, progress: bool = True) -> dict:
     """Run the variants on one clip, write ``<out>/<clip>/<model>/metrics.json`` and the time series.
 
     Returns
@@ -100,6 +100,7 @@ def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_
     from .data import CMU_CREDIT
     from .units import Unit, run_units
 
+    config = DanceConfig() if config is None else config
     for v in variants:
         if v not in VARIANTS:
             raise ValueError(f"--variants: expected some of {', '.join(VARIANTS)}, got {v!r}")

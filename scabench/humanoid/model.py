@@ -10,9 +10,8 @@ expressions. :func:`load_humanoid` validates all of it and raises ``ValueError("
 
 from __future__ import annotations
 
-import functools
-
 import ast
+import functools
 import math
 import operator
 import os
