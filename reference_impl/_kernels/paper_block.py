@@ -8,13 +8,8 @@ Per block:
 2. one vectorised loop computes the five candidates of :func:`paper_ec_pair` with their lower bounds
    and start normals (its branches written as selects);
 3. solve rounds: each row's next candidate in the order of the bounds goes to a list, unless its
-   bound exceeds the best so far; the list's point-conic problems run :func:`conics.closest3`'s
-   Halley iteration in lockstep, a lane frozen once it has converged (the cross-section's
-   point-ellipse problem is :func:`conics.closest3` with a weightless third axis, which is
-   :func:`conics.closest2` bit for bit); a scalar pass keeps the winner and pushes the next
-   candidate. A problem the lockstep loop does not take (the hard case, sizes where
-   :func:`conics.closest3` rescales, more than ``VEC_ITERATIONS`` steps) is solved by the scalar
-   code itself.
+   bound exceeds the best so far; the list's point-conic problems are solved together
+   (:mod:`lockstep`), and a scalar pass keeps the winner and lists the next candidate.
 
 Flat scratch arrays with constant column offsets keep LLVM's dependence analysis simple enough to
 vectorise (as in :func:`segments._capsule_block_common`).
@@ -25,13 +20,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .conics import TINY
-from .paper_kernels import ALPHA_ZERO, _lower_bound, _surface_candidate
+from . import lockstep
+from .paper_kernels import ALPHA_ZERO, _lower_bound
 
-#: Rows per block.
-BLOCK = 128
-#: Lockstep Halley steps before a problem is left to the scalar code (convergence takes 2-4).
-VEC_ITERATIONS = 8
+#: Rows per block (at most one listed problem each).
+BLOCK = lockstep.CAPACITY
 
 # Row scratch columns (each BLOCK long): the inputs ...
 _CX, _CY, _CZ = 0, 1, 2
@@ -46,12 +39,6 @@ _BEST, _BEST_K = 59, 60
 _KX, _KY, _KZ, _NBX, _NBY, _NBZ, _CBX, _CBY, _CBZ = 61, 62, 63, 64, 65, 66, 67, 68, 69
 ROW_COLUMNS = 70
 
-# Solve scratch columns: semi-axes, point, start normal; then closest3's state; then the result.
-_E0, _E1, _E2, _Y0, _Y1, _Y2, _G0, _G1, _G2 = 0, 1, 2, 3, 4, 5, 6, 7, 8
-_QP0, _QP1, _QP2, _Q0, _Q1, _Q2, _EM = 9, 10, 11, 12, 13, 14, 15
-_DELTA, _LO, _HI, _IA, _IB, _IC, _DONE, _FLAG = 16, 17, 18, 19, 20, 21, 22, 23
-_SD, _N0, _N1, _N2 = 24, 25, 26, 27
-SOLVE_COLUMNS = 28
 
 
 @njit(cache=True, error_model="numpy")
@@ -158,139 +145,12 @@ def _gather(S, Q, lrow, lk, c):
         j, k = lrow[i], lk[i]
         base = (_CAND + 7 * k) * BLOCK + j
         a0, a1, a2, h = S[_A0 * BLOCK + j], S[_A1 * BLOCK + j], S[_A2 * BLOCK + j], S[_H * BLOCK + j]
-        z = S[base + 2 * BLOCK]
-        Q[_E0 * BLOCK + i], Q[_E1 * BLOCK + i] = a0, a1
-        Q[_Y0 * BLOCK + i], Q[_Y1 * BLOCK + i] = S[base], S[base + BLOCK]
-        Q[_G0 * BLOCK + i], Q[_G1 * BLOCK + i], Q[_G2 * BLOCK + i] = (
-            S[base + 4 * BLOCK], S[base + 5 * BLOCK], S[base + 6 * BLOCK])
+        x, y, z = S[base], S[base + BLOCK], S[base + 2 * BLOCK]
+        g0, g1, g2 = S[base + 4 * BLOCK], S[base + 5 * BLOCK], S[base + 6 * BLOCK]
         if _cylinder(S, j, k, h):
-            Q[_E2 * BLOCK + i] = max(a0, a1)  # weightless: closest3 is then closest2
-            Q[_Y2 * BLOCK + i] = 0.0
+            lockstep.ellipse_problem(Q, i, a0, a1, x, y, g0, g1)
         else:
-            Q[_E2 * BLOCK + i] = a2
-            Q[_Y2 * BLOCK + i] = z - (h if z > 0.0 else -h)
-
-
-@njit(cache=True, error_model="numpy")
-def _solve_setup(Q, c):
-    """:func:`conics.closest3` up to its iteration; flags the hard case and rescaled sizes."""
-    for i in range(c):
-        e0, e1, e2 = Q[_E0 * BLOCK + i], Q[_E1 * BLOCK + i], Q[_E2 * BLOCK + i]
-        y0, y1, y2 = Q[_Y0 * BLOCK + i], Q[_Y1 * BLOCK + i], Q[_Y2 * BLOCK + i]
-        g0, g1, g2 = Q[_G0 * BLOCK + i], Q[_G1 * BLOCK + i], Q[_G2 * BLOCK + i]
-        emax = max(e0, e1, e2)
-        unscaled = (emax > 1e-30) & (emax < 1e30)
-        tiny = TINY * emax
-        y0 = y0 if abs(y0) >= tiny else 0.0
-        y1 = y1 if abs(y1) >= tiny else 0.0
-        y2 = y2 if abs(y2) >= tiny else 0.0
-        em = min(e0, e1, e2)
-        q0 = (e0 - em) * (e0 + em)
-        q1 = (e1 - em) * (e1 + em)
-        q2 = (e2 - em) * (e2 + em)
-        p0, p1, p2 = e0 * y0, e1 * y1, e2 * y2
-        on_pole = ((p0 != 0.0) & (q0 == 0.0)) | ((p1 != 0.0) & (q1 == 0.0)) | ((p2 != 0.0) & (q2 == 0.0))
-        g_at_pole = (p0 / q0 if p0 != 0.0 else 0.0) ** 2 + (p1 / q1 if p1 != 0.0 else 0.0) ** 2 \
-            + (p2 / q2 if p2 != 0.0 else 0.0) ** 2
-        flag = (not unscaled) | ((not on_pole) & (g_at_pole <= 1.0))
-        lo = max(0.0, abs(p0) - q0, abs(p1) - q1, abs(p2) - q2)
-        hi = max(lo, abs(p0) + abs(p1) + abs(p2))
-        dg = np.sqrt((e0 * g0) ** 2 + (e1 * g1) ** 2 + (e2 * g2) ** 2)
-        guess = ((y0 * g0 + y1 * g1 + y2 * g2) - dg) * dg + em * em
-        use_guess = ((g0 != 0.0) | (g1 != 0.0) | (g2 != 0.0)) & (guess > lo) & (guess < hi)
-        Q[_Y0 * BLOCK + i], Q[_Y1 * BLOCK + i], Q[_Y2 * BLOCK + i] = y0, y1, y2
-        Q[_QP0 * BLOCK + i], Q[_QP1 * BLOCK + i], Q[_QP2 * BLOCK + i] = p0, p1, p2
-        Q[_Q0 * BLOCK + i], Q[_Q1 * BLOCK + i], Q[_Q2 * BLOCK + i] = q0, q1, q2
-        Q[_EM * BLOCK + i] = em
-        Q[_DELTA * BLOCK + i] = guess if use_guess else lo
-        Q[_LO * BLOCK + i], Q[_HI * BLOCK + i] = lo, hi
-        Q[_IA * BLOCK + i] = Q[_IB * BLOCK + i] = Q[_IC * BLOCK + i] = 0.0
-        Q[_FLAG * BLOCK + i] = 1.0 if flag else 0.0
-        Q[_DONE * BLOCK + i] = 1.0 if flag else 0.0
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _term(p, q, delta):
-    """:func:`conics._term` without a branch."""
-    inv = 1.0 / (delta + q)
-    v = p * inv
-    zero = p == 0.0
-    return (0.0 if zero else v * v), (0.0 if zero else delta * inv), (0.0 if zero else inv)
-
-
-@njit(cache=True, error_model="numpy")
-def _solve_step(Q, c):
-    """One step of :func:`conics.closest3`'s loop on every unfinished problem; returns how many
-    are still unfinished."""
-    pending = 0
-    for i in range(c):
-        done = Q[_DONE * BLOCK + i] != 0.0
-        delta, lo, hi = Q[_DELTA * BLOCK + i], Q[_LO * BLOCK + i], Q[_HI * BLOCK + i]
-        ga, ra, ia = _term(Q[_QP0 * BLOCK + i], Q[_Q0 * BLOCK + i], delta)
-        gb, rb, ib = _term(Q[_QP1 * BLOCK + i], Q[_Q1 * BLOCK + i], delta)
-        gc, rc, ic = _term(Q[_QP2 * BLOCK + i], Q[_Q2 * BLOCK + i], delta)
-        g = ga + gb + gc
-        lo = delta if g > 1.0 else lo
-        hi = hi if g > 1.0 else delta
-        s3 = ga * ra + gb * rb + gc * rc
-        s4 = ga * ra * ra + gb * rb * rb + gc * rc * rc
-        s3_abs = ga * ia + gb * ib + gc * ic
-        # conics._halley_step, its three cases as selects
-        a = 1.0 - np.sqrt(g)
-        den = 2.0 * s3 * s3 - 3.0 * a * (s3 * s3 - g * s4)
-        # (each case's expression ends in its one division: select, then divide once)
-        num = -a * g if delta == 0.0 else (-2.0 * a * s3 * g * delta if den > 0.0 else -a * g * delta)
-        step = num / (s3_abs if delta == 0.0 else (den if den > 0.0 else s3))
-        nd = delta + step
-        exact = nd == delta
-        inside = (nd > lo) & (nd < hi)
-        mid = 0.5 * (lo + hi)
-        stuck = (mid == lo) | (mid == hi)
-        small = abs(step) < 1e-6 * delta
-        ea, eb, ec = step * ia, step * ib, step * ic
-        # The four ways out of the scalar loop's body: converged, bisected, small step, plain step.
-        stop = exact | ((not inside) & stuck) | (inside & small)
-        new_delta = delta if (exact | ((not inside) & stuck)) else (nd if inside else mid)
-        shifted = inside & small & (not exact)
-        Q[_IA * BLOCK + i] = (ia * (1.0 - ea + ea * ea) if shifted else ia) if not done else Q[_IA * BLOCK + i]
-        Q[_IB * BLOCK + i] = (ib * (1.0 - eb + eb * eb) if shifted else ib) if not done else Q[_IB * BLOCK + i]
-        Q[_IC * BLOCK + i] = (ic * (1.0 - ec + ec * ec) if shifted else ic) if not done else Q[_IC * BLOCK + i]
-        Q[_DELTA * BLOCK + i] = delta if done else new_delta
-        Q[_LO * BLOCK + i] = Q[_LO * BLOCK + i] if done else lo
-        Q[_HI * BLOCK + i] = Q[_HI * BLOCK + i] if done else hi
-        finished = done | stop
-        Q[_DONE * BLOCK + i] = 1.0 if finished else 0.0
-        pending += 0 if finished else 1
-    return pending
-
-
-@njit(cache=True, error_model="numpy")
-def _solve_finish(Q, c):
-    """:func:`conics.closest3` after its loop: the signed distance and unit normal."""
-    for i in range(c):
-        y0, y1, y2 = Q[_Y0 * BLOCK + i], Q[_Y1 * BLOCK + i], Q[_Y2 * BLOCK + i]
-        delta = Q[_DELTA * BLOCK + i]
-        # A finished problem has its reciprocals at the final delta (closest3's "fresh"); an
-        # unfinished one is flagged and solved again by the scalar code.
-        n0, n1, n2 = y0 * Q[_IA * BLOCK + i], y1 * Q[_IB * BLOCK + i], y2 * Q[_IC * BLOCK + i]
-        nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-        inv = 1.0 / nn
-        em = Q[_EM * BLOCK + i]
-        Q[_SD * BLOCK + i] = (delta - em * em) * nn
-        Q[_N0 * BLOCK + i], Q[_N1 * BLOCK + i], Q[_N2 * BLOCK + i] = n0 * inv, n1 * inv, n2 * inv
-
-
-@njit(cache=True, error_model="numpy")
-def _solve(Q, c):
-    """The listed point-conic problems; those left flagged go to the scalar code."""
-    _solve_setup(Q, c)
-    for _ in range(VEC_ITERATIONS):
-        if _solve_step(Q, c) == 0:
-            break
-    for i in range(c):
-        if Q[_DONE * BLOCK + i] == 0.0:
-            Q[_FLAG * BLOCK + i] = 1.0
-    _solve_finish(Q, c)
+            lockstep.ellipsoid_problem(Q, i, a0, a1, a2, x, y, z - (h if z > 0.0 else -h), g0, g1, g2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -301,19 +161,15 @@ def _update(S, Q, lrow, lk, c):
         j, k = lrow[i], lk[i]
         base = (_CAND + 7 * k) * BLOCK + j
         px, py, pz = S[base], S[base + BLOCK], S[base + 2 * BLOCK]
-        a0, a1, a2, h = S[_A0 * BLOCK + j], S[_A1 * BLOCK + j], S[_A2 * BLOCK + j], S[_H * BLOCK + j]
-        if Q[_FLAG * BLOCK + i] != 0.0:
-            d, qx, qy, qz, n0, n1, n2 = _surface_candidate(
-                px, py, pz, a0, a1, a2, h, S[base + 4 * BLOCK], S[base + 5 * BLOCK], S[base + 6 * BLOCK])
+        h = S[_H * BLOCK + j]
+        d, n0, n1, n2 = lockstep.result(Q, i)
+        # the surface point as paper_kernels._surface_candidate forms it
+        qx, qy = px - d * n0, py - d * n1
+        if _cylinder(S, j, k, h):
+            qz = pz
         else:
-            d = Q[_SD * BLOCK + i]
-            n0, n1, n2 = Q[_N0 * BLOCK + i], Q[_N1 * BLOCK + i], Q[_N2 * BLOCK + i]
-            qx, qy = px - d * n0, py - d * n1
-            if _cylinder(S, j, k, h):
-                qz = pz
-            else:
-                zc = h if pz > 0.0 else -h
-                qz = (pz - zc) - d * n2 + zc
+            zc = h if pz > 0.0 else -h
+            qz = (pz - zc) - d * n2 + zc
         best = S[_BEST * BLOCK + j]
         if d < best or (d == best and k < S[_BEST_K * BLOCK + j]):
             S[_BEST * BLOCK + j] = d
@@ -350,7 +206,7 @@ def _block(center, R, D, h, p0, p1, r, dist, pa, pb, normal, start, S, Q, lrow, 
         c = _push_next(S, j, lrow, lk, c)
     while c > 0:
         _gather(S, Q, lrow, lk, c)
-        _solve(Q, c)
+        lockstep.solve(Q, c)
         c = _update(S, Q, lrow, lk, c)
     for j in range(m):
         i = start + j
@@ -396,7 +252,7 @@ def paper_ec_capsule_batch(center, R, D, h, p0, p1, r, dist, pa, pb, normal):
         Outputs: signed distance, witness on A, witness on B, unit normal from A to B.
     """
     S = np.zeros(ROW_COLUMNS * BLOCK)
-    Q = np.zeros(SOLVE_COLUMNS * BLOCK)
+    Q = lockstep.new_scratch()
     lrow = np.zeros(BLOCK, np.int64)
     lk = np.zeros(BLOCK, np.int64)
     for start in range(0, dist.shape[0], BLOCK):
