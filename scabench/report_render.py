@@ -180,6 +180,7 @@ def _performance_targets():
 def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, perf, clips) -> None:
     """Write figures, report.md and report.html into ``out``."""
     from .data import CMU_CREDIT
+    from .suite import PERF_REPEATS
 
     figs = _figures(out, accuracy, dance, clips)
     claims = _claims(out, summary, dance, accuracy)
@@ -203,7 +204,9 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
                                       "Not run: no clip was found. The Skipped table says where the clips were "
                                       "looked for; see the README's data section."),
         ("Performance (same run)", perf, "Batch kernels (ns per pair) next to coal's per-call distance through "
-                                         "the adapter, measured in one process."),
+                                         "the adapter, measured in one process, best of "
+                                         f"{PERF_REPEATS} runs each, on random pairs of the accuracy suite's "
+                                         "sizes."),
         _performance_targets(),
         ("Skipped", skipped, None),
     ]

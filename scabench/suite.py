@@ -68,8 +68,23 @@ def hunt_unit(backend: str, kind_a: str, kind_b: str, budget: int, seed: int, fo
     return pd.DataFrame([row])
 
 
+#: Timings of the performance summary: the best of this many runs (a shared machine's noise only adds).
+PERF_REPEATS = 5
+
+
+def _best_seconds(run, repeats: int = PERF_REPEATS) -> float:
+    """The shortest wall time of ``repeats`` calls of ``run()``."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
-    """Per-pair time of the batch kernels and of coal's per-call distance, in one process.
+    """Per-pair time of the batch kernels and of coal's per-call distance, in one process (best of
+    ``PERF_REPEATS`` runs each).
 
     Returns one row per pair type: ``kernel_ns_per_pair``, ``paper_ns_per_pair`` (where defined),
     ``coal_ns_per_pair`` (coal primitives; None where coal has no primitive or is not installed) and
@@ -89,20 +104,17 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
         A = _random_batch(kind_a, n, rng, SIZE_MAX)
         B = _random_batch(kind_b, n, rng, SIZE_MAX)
         ri.signed_distance(A[:2], B[:2])
-        t0 = time.perf_counter()
-        ri.signed_distance(A, B)
-        kernel = (time.perf_counter() - t0) / n * 1e9
+        kernel = _best_seconds(lambda: ri.signed_distance(A, B)) / n * 1e9  # noqa: B023 (called at once)
         paper = None
         if ri.paper.supports(kind_a, kind_b):
             ri.paper.signed_distance(A[:2], B[:2])
-            t0 = time.perf_counter()
-            ri.paper.signed_distance(A, B)
-            paper = (time.perf_counter() - t0) / n * 1e9
+            paper = _best_seconds(lambda: ri.paper.signed_distance(A, B)) / n * 1e9  # noqa: B023
         peer = None
         if coal is not None and coal.supports(kind_a, kind_b):
             from .backends.coal_backend import time_raw_distance
 
-            peer = time_raw_distance([(A[i], B[i]) for i in range(min(1000, n))]) * 1e9
+            sample = [(A[i], B[i]) for i in range(min(1000, n))]
+            peer = min(time_raw_distance(sample) for _ in range(PERF_REPEATS)) * 1e9
         rows.append({"pair": f"{kind_a}-{kind_b}", "pairs": n, "kernel_ns_per_pair": kernel,
                      "paper_ns_per_pair": paper, "coal_ns_per_pair": peer,
                      "coal_over_kernel": None if peer is None else peer / kernel})
