@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._kernels import one_ellipsoid, pairs, segments
+from ._kernels import one_ellipsoid_block, pairs, segments
 from ._kernels.pairs import N_COLUMNS, batch_signed_distance, pairs_indexed
 from .result import DistanceResult
 from .shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
@@ -147,7 +147,7 @@ def signed_distance(A: Shape, B: Shape, *, parallel: bool = False) -> DistanceRe
         kernel = segments.capsule_capsule_batch_parallel if par else segments.capsule_capsule_batch
         kernel(*_round(A), *_round(B), dist, pa, pb, normal)
     elif isinstance(A, _ELLIPTIC) != isinstance(B, _ELLIPTIC):
-        kernel = one_ellipsoid.ec_round_batch_parallel if par else one_ellipsoid.ec_round_batch
+        kernel = one_ellipsoid_block.ec_round_batch_parallel if par else one_ellipsoid_block.ec_round_batch
         if isinstance(A, _ELLIPTIC):
             kernel(*_elliptic(A), *_round(B), False, dist, pa, pb, normal)
         else:

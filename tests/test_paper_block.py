@@ -7,6 +7,7 @@ must be identical, on random batches and on the cases that leave the vectorised 
 """
 
 import numpy as np
+from blocks import assert_rows_identical, rotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -14,32 +15,13 @@ from reference_impl._kernels.paper_block import BLOCK, paper_ec_capsule_batch
 from reference_impl._kernels.paper_kernels import paper_ec_capsule_rows
 
 
-def _rotations(rng, n):
-    q = rng.normal(size=(n, 4))
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], 1)
-
-
 def _assert_same_as_rows(center, R, D, h, p0, p1, r):
-    args = [np.ascontiguousarray(x, dtype=float) for x in (center, R, D, h, p0, p1, r)]
-    n = len(args[-1])
-    blocked = [np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))]
-    rows = [np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))]
-    paper_ec_capsule_batch(*args, *blocked)
-    paper_ec_capsule_rows(*args, *rows)
-    for name, got, want in zip(("distance", "point_a", "point_b", "normal"), blocked, rows, strict=True):
-        differ = ~((got == want) | (np.isnan(got) & np.isnan(want)))
-        assert not differ.any(), f"{name}: {int(differ.sum())} values differ, first at row {np.argwhere(differ)[0][0]}"
+    assert_rows_identical(paper_ec_capsule_batch, paper_ec_capsule_rows, (center, R, D, h, p0, p1, r))
 
 
 def _random_batch(rng, n, scale=1.0):
     center = rng.normal(size=(n, 3)) * 0.3 * scale
-    R = _rotations(rng, n)
+    R = rotations(rng, n)
     D = rng.uniform(0.02, 0.2, (n, 3)) * scale
     h = np.where(rng.random(n) < 0.3, 0.0, rng.uniform(0.0, 0.2, n)) * scale
     mid = rng.normal(size=(n, 3)) * 0.3 * scale
@@ -88,7 +70,7 @@ def test_axis_aligned_cases_match_the_scalar_kernel():
     _assert_same_as_rows(center, R, D, h, p0, p1, r)
     # The same pairs moved and turned as a whole.
     rng = np.random.default_rng(13)
-    Q = _rotations(rng, n)
+    Q = rotations(rng, n)
     shift = rng.normal(size=(n, 3))
     _assert_same_as_rows(shift, Q, D, h, shift + np.einsum("nij,nj->ni", Q, p0), shift + np.einsum("nij,nj->ni", Q, p1), r)
 

@@ -43,7 +43,7 @@ All code is scalar (no allocation, no arrays across calls).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .conics import TINY, closest2, closest3, hard_point2, hard_point3, second_min2, second_min3
 from .segments import perpendicular_unit, segment_params
@@ -123,27 +123,24 @@ def _kink_multipliers(u0, u1, cx, cy, cz, a0, a1, a2, h, sx, sy, sz):
     return xi1, xi2
 
 
-@njit(cache=True, error_model="numpy")
-def fast_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
-    """Certified local solution of ``min H`` (see the module docstring).
+#: The strata of the active-set walk: both kink circles' intersection point, the equator (the
+#: elliptical capsule's kink), the capsule's kink circle, an open region.
+STRATUM_KINK_POINT, STRATUM_EQUATOR, STRATUM_CIRCLE, STRATUM_REGION = 0, 1, 2, 3
 
-    Returns
-    -------
-    tuple
-        ``(ok, H, u0, u1, u2, xi1, xi2)``; ``ok`` is False when the duality gap is not certified
-        (then the caller runs :func:`exhaustive_solve`).
+
+@njit(cache=True, inline="always", error_model="numpy")
+def walk_start(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
+    """Set-up of the walk (``h > 0`` or ``s != 0``): the stratum suggested by the closest points of
+    the two axes and the start direction.
+
+    Returns ``(sxy2, ss, tol, act1, act2, sg1, sg2, gx, gy, gz)``.
     """
     k1 = h > 0.0
     ss = sx * sx + sy * sy + sz * sz
     k2 = ss > 0.0
-    if not k1 and not k2:
-        # Point against ellipsoid: the closest point is exact (largest root of the secular equation).
-        sd, u0, u1, u2 = closest3(a0, a1, a2, -cx, -cy, -cz, 0.0, 0.0, 0.0)
-        return True, h_value(u0, u1, u2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz), u0, u1, u2, 0.0, 0.0
     sxy2 = sx * sx + sy * sy
     scale = abs(cx) + abs(cy) + abs(cz) + r + max(a0, a1, a2) + h + abs(sx) + abs(sy) + abs(sz)
     tol = GAP_TOL * scale
-    # Stratum suggested by the closest points of the two axes.
     mx, my, mz = -cx, -cy, -cz
     pa, pb = segment_params(0.0, 0.0, 2.0 * h, 2.0 * sx, 2.0 * sy, 2.0 * sz,
                             -(mx - sx), -(my - sy), -h - (mz - sz))
@@ -165,98 +162,197 @@ def fast_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
         gx, gy, gz = gx / gn, gy / gn, gz / gn
     else:
         gx, gy, gz = 0.0, 0.0, 0.0
+    return sxy2, ss, tol, act1, act2, sg1, sg2, gx, gy, gz
+
+
+@njit(cache=True, inline="always")
+def walk_code(act1, act2, sg1, sg2):
+    """The walk's state as a bit number (each state is visited once)."""
+    return (1 if act1 else 0) + (2 if act2 else 0) + (4 if sg1 > 0.0 else 0) + (8 if sg2 > 0.0 else 0)
+
+
+@njit(cache=True, inline="always")
+def stratum(act1, act2, sxy2):
+    """The stratum of the active kinks (``STRATUM_*``)."""
+    if act1 and act2 and sxy2 > 0.0:
+        return STRATUM_KINK_POINT
+    if act1:
+        return STRATUM_EQUATOR
+    if act2:
+        return STRATUM_CIRCLE
+    return STRATUM_REGION
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def kink_point(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz, sxy2):
+    """The better of the two intersections of the kink circles: ``(u0, u1, u2, xi1, xi2)``."""
+    inv = 1.0 / np.sqrt(sxy2)
+    p0, p1 = -sy * inv, sx * inv
+    hp = h_value(p0, p1, 0.0, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
+    hm = h_value(-p0, -p1, 0.0, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
+    if hm < hp:
+        p0, p1 = -p0, -p1
+    xi1, xi2 = _kink_multipliers(p0, p1, cx, cy, cz, a0, a1, a2, h, sx, sy, sz)
+    return p0, p1, 0.0, xi1, xi2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def equator_point(cx, cy, cz, act2, sg2, sx, sy, sz):
+    """``w``: the equator's problem is ``closest2(a0, a1, -w_x, -w_y, g_x, g_y)``.
+
+    (Both circles when ``s`` is along the axis: then ``s.u = 0`` there too.)
+    """
+    wx, wy, wz = cx, cy, cz
+    if (sx * sx + sy * sy + sz * sz) > 0.0 and not act2:
+        wx, wy, wz = wx + sg2 * sx, wy + sg2 * sy, wz + sg2 * sz
+    return wx, wy, wz
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def equator_multipliers(wz, act2, h, sz, sg2):
+    """``(xi1, xi2)`` on the equator."""
+    if act2:
+        # Parallel axes: one combined multiplier for h and |s_z|.
+        xc = -wz / (h + abs(sz))
+        return xc, (xc if sz >= 0.0 else -xc)
+    return -wz / h, sg2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def circle_problem(cx, cy, cz, sg1, h, gx, gy, gz, b0x, b0y, b0z, b1x, b1y, b1z):
+    """``(w_x, w_y, w_z, y0, y1, g0, g1)``: the kink circle's problem is ``closest2(f0, f1, y0, y1, g0, g1)``
+    in the frame of :func:`_circle_frame`."""
+    wx, wy, wz = cx, cy, cz + sg1 * h
+    return (wx, wy, wz, -(wx * b0x + wy * b0y + wz * b0z), -(wx * b1x + wy * b1y + wz * b1z),
+            gx * b0x + gy * b0y + gz * b0z, gx * b1x + gy * b1y + gz * b1z)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def circle_direction(n0, n1, b0x, b0y, b0z, b1x, b1y, b1z, wx, wy, wz, sx, sy, sz, ss, a0, a1, a2):
+    """The direction and ``xi2`` from the kink circle's solution ``(n0, n1)``: ``(u0, u1, u2, xi2)``."""
+    u0 = n0 * b0x + n1 * b1x
+    u1 = n0 * b0y + n1 * b1y
+    u2 = n0 * b0z + n1 * b1z
+    qx, qy, qz = _support_point(u0, u1, u2, a0, a1, a2)
+    xi2 = -((wx + qx) * sx + (wy + qy) * sy + (wz + qz) * sz) / ss
+    return u0, u1, u2, xi2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def region_point(cx, cy, cz, sg1, sg2, h, sx, sy, sz):
+    """``y_sigma``: the open region's problem is ``closest3(a0, a1, a2, y, g)``."""
+    return -(cx + sg2 * sx), -(cy + sg2 * sy), -(cz + sg1 * h + sg2 * sz)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def walk_next(u0, u1, u2, xi1, xi2, act1, act2, sg1, sg2, h, sx, sy, sz, ss, sxy2):
+    """KKT at the stratum's solution: signs of the inactive kinks, multipliers of the active ones.
+
+    Returns ``(go_on, act1, act2, sg1, sg2)``: whether to walk to the returned stratum.
+    """
+    k1 = h > 0.0
+    k2 = ss > 0.0
+    tz = u2
+    ts = (sx * u0 + sy * u1 + sz * u2) / np.sqrt(ss) if k2 else 0.0
+    if k1 and not act1 and sg1 * tz < -4e-16:
+        if k2 and not act2 and sg2 * ts < sg1 * tz:
+            act2 = True
+        else:
+            act1 = True
+        return True, act1, act2, sg1, sg2
+    if k2 and not act2 and sg2 * ts < -4e-16:
+        return True, act1, True, sg1, sg2
+    v1 = abs(xi1) - 1.0 if act1 else 0.0
+    v2 = abs(xi2) - 1.0 if act2 else 0.0
+    if v1 > 4e-16 or v2 > 4e-16:
+        if act1 and act2 and sxy2 == 0.0:
+            act1 = False
+            act2 = False
+            sg1 = 1.0 if xi1 > 0.0 else -1.0
+            sg2 = 1.0 if xi2 > 0.0 else -1.0
+        elif v1 >= v2:
+            act1 = False
+            sg1 = 1.0 if xi1 > 0.0 else -1.0
+        else:
+            act2 = False
+            sg2 = 1.0 if xi2 > 0.0 else -1.0
+        return True, act1, act2, sg1, sg2
+    return False, act1, act2, sg1, sg2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def certificate_point(u0, u1, u2, xi1, xi2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
+    """``(H(u), x1, x2, y)``: the multipliers clipped to [-1, 1] and the point ``y_xi`` of the bound."""
+    hv = h_value(u0, u1, u2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
+    x1 = min(max(xi1, -1.0), 1.0) if h > 0.0 else 0.0
+    x2 = min(max(xi2, -1.0), 1.0) if (sx * sx + sy * sy + sz * sz) > 0.0 else 0.0
+    return hv, x1, x2, -(cx + x2 * sx), -(cy + x2 * sy), -(cz + x1 * h + x2 * sz)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def support_distance(u0, u1, u2, a0, a1, a2, yx, yy, yz):
+    """``|x(u) - y|``, which bounds ``sd(y, E)`` when ``H(u) < 0``."""
+    qx, qy, qz = _support_point(u0, u1, u2, a0, a1, a2)
+    return np.sqrt((qx - yx) ** 2 + (qy - yy) ** 2 + (qz - yz) ** 2)
+
+
+@njit(cache=True, error_model="numpy")
+def fast_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
+    """Certified local solution of ``min H`` (see the module docstring).
+
+    The blocked batch (:mod:`one_ellipsoid_block`) walks the same steps with its point-conic
+    problems solved many at a time.
+
+    Returns
+    -------
+    tuple
+        ``(ok, H, u0, u1, u2, xi1, xi2)``; ``ok`` is False when the duality gap is not certified
+        (then the caller runs :func:`exhaustive_solve`).
+    """
+    if not (h > 0.0) and not ((sx * sx + sy * sy + sz * sz) > 0.0):
+        # Point against ellipsoid: the closest point is exact (largest root of the secular equation).
+        sd, u0, u1, u2 = closest3(a0, a1, a2, -cx, -cy, -cz, 0.0, 0.0, 0.0)
+        return True, h_value(u0, u1, u2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz), u0, u1, u2, 0.0, 0.0
+    sxy2, ss, tol, act1, act2, sg1, sg2, gx, gy, gz = walk_start(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
     u0 = u1 = u2 = 0.0
     xi1 = xi2 = 0.0
     sd_region = 0.0
     region = False
     visited = 0
     for _ in range(MAX_WALK):
-        state = (1 if act1 else 0) + (2 if act2 else 0) + (4 if sg1 > 0.0 else 0) + (8 if sg2 > 0.0 else 0)
+        state = walk_code(act1, act2, sg1, sg2)
         if (visited >> state) & 1:
             break
         visited |= 1 << state
         region = False
-        if act1 and act2 and sxy2 > 0.0:
-            inv = 1.0 / np.sqrt(sxy2)
-            p0, p1 = -sy * inv, sx * inv
-            hp = h_value(p0, p1, 0.0, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
-            hm = h_value(-p0, -p1, 0.0, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
-            if hm < hp:
-                p0, p1 = -p0, -p1
-            u0, u1, u2 = p0, p1, 0.0
-            xi1, xi2 = _kink_multipliers(u0, u1, cx, cy, cz, a0, a1, a2, h, sx, sy, sz)
-        elif act1:
-            # Equator (both circles when s is along the axis: then s.u = 0 there too).
-            wx, wy, wz = cx, cy, cz
-            if k2 and not act2:
-                wx, wy, wz = wx + sg2 * sx, wy + sg2 * sy, wz + sg2 * sz
+        where = stratum(act1, act2, sxy2)
+        if where == STRATUM_KINK_POINT:
+            u0, u1, u2, xi1, xi2 = kink_point(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz, sxy2)
+        elif where == STRATUM_EQUATOR:
+            wx, wy, wz = equator_point(cx, cy, cz, act2, sg2, sx, sy, sz)
             _, n0, n1 = closest2(a0, a1, -wx, -wy, gx, gy)
             u0, u1, u2 = n0, n1, 0.0
-            if act2:
-                # Parallel axes: one combined multiplier for h and |s_z|.
-                xc = -wz / (h + abs(sz))
-                xi1 = xc
-                xi2 = xc if sz >= 0.0 else -xc
-            else:
-                xi1 = -wz / h
-                xi2 = sg2
-        elif act2:
-            wx, wy, wz = cx, cy, cz + sg1 * h
+            xi1, xi2 = equator_multipliers(wz, act2, h, sz, sg2)
+        elif where == STRATUM_CIRCLE:
             b0x, b0y, b0z, b1x, b1y, b1z, f0, f1 = _circle_frame(sx, sy, sz, a0, a1, a2)
-            _, n0, n1 = closest2(f0, f1, -(wx * b0x + wy * b0y + wz * b0z), -(wx * b1x + wy * b1y + wz * b1z),
-                                 gx * b0x + gy * b0y + gz * b0z, gx * b1x + gy * b1y + gz * b1z)
-            u0 = n0 * b0x + n1 * b1x
-            u1 = n0 * b0y + n1 * b1y
-            u2 = n0 * b0z + n1 * b1z
-            qx, qy, qz = _support_point(u0, u1, u2, a0, a1, a2)
-            xi2 = -((wx + qx) * sx + (wy + qy) * sy + (wz + qz) * sz) / ss
+            wx, wy, wz, y0, y1, g0, g1 = circle_problem(cx, cy, cz, sg1, h, gx, gy, gz, b0x, b0y, b0z, b1x, b1y, b1z)
+            _, n0, n1 = closest2(f0, f1, y0, y1, g0, g1)
+            u0, u1, u2, xi2 = circle_direction(n0, n1, b0x, b0y, b0z, b1x, b1y, b1z, wx, wy, wz, sx, sy, sz, ss,
+                                               a0, a1, a2)
             xi1 = sg1
         else:
-            yx = -(cx + sg2 * sx)
-            yy = -(cy + sg2 * sy)
-            yz = -(cz + sg1 * h + sg2 * sz)
+            yx, yy, yz = region_point(cx, cy, cz, sg1, sg2, h, sx, sy, sz)
             sd_region, u0, u1, u2 = closest3(a0, a1, a2, yx, yy, yz, gx, gy, gz)
             xi1, xi2 = sg1, sg2
             region = True
         gx, gy, gz = u0, u1, u2
-        # KKT: signs of the inactive kinks, multipliers of the active ones.
-        tz = u2
-        ts = (sx * u0 + sy * u1 + sz * u2) / np.sqrt(ss) if k2 else 0.0
-        if k1 and not act1 and sg1 * tz < -4e-16:
-            if k2 and not act2 and sg2 * ts < sg1 * tz:
-                act2 = True
-            else:
-                act1 = True
-            continue
-        if k2 and not act2 and sg2 * ts < -4e-16:
-            act2 = True
-            continue
-        v1 = abs(xi1) - 1.0 if act1 else 0.0
-        v2 = abs(xi2) - 1.0 if act2 else 0.0
-        if v1 > 4e-16 or v2 > 4e-16:
-            if act1 and act2 and sxy2 == 0.0:
-                act1 = False
-                act2 = False
-                sg1 = 1.0 if xi1 > 0.0 else -1.0
-                sg2 = 1.0 if xi2 > 0.0 else -1.0
-            elif v1 >= v2:
-                act1 = False
-                sg1 = 1.0 if xi1 > 0.0 else -1.0
-            else:
-                act2 = False
-                sg2 = 1.0 if xi2 > 0.0 else -1.0
-            continue
-        break
+        go_on, act1, act2, sg1, sg2 = walk_next(u0, u1, u2, xi1, xi2, act1, act2, sg1, sg2, h, sx, sy, sz, ss, sxy2)
+        if not go_on:
+            break
     # Certificate.
-    hv = h_value(u0, u1, u2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
-    x1 = min(max(xi1, -1.0), 1.0) if k1 else 0.0
-    x2 = min(max(xi2, -1.0), 1.0) if k2 else 0.0
-    yx = -(cx + x2 * sx)
-    yy = -(cy + x2 * sy)
-    yz = -(cz + x1 * h + x2 * sz)
+    hv, x1, x2, yx, yy, yz = certificate_point(u0, u1, u2, xi1, xi2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
     if hv < 0.0:
-        qx, qy, qz = _support_point(u0, u1, u2, a0, a1, a2)
-        bound = np.sqrt((qx - yx) ** 2 + (qy - yy) ** 2 + (qz - yz) ** 2)
+        bound = support_distance(u0, u1, u2, a0, a1, a2, yx, yy, yz)
     elif region and x1 == xi1 and x2 == xi2:
         bound = sd_region
     else:
@@ -505,14 +601,11 @@ def face_multipliers(hv, u0, u1, u2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def ec_round_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a1, a2, hh,
-                  p0x, p0y, p0z, p1x, p1y, p1z, rr):
-    """Elliptical capsule (centre ``C``, rotation ``R``, semi-axes ``a``, half-length ``hh``) against
-    the capsule ``p0``-``p1`` of radius ``rr``, world frame, on scalars.
-
-    Returns ``(distance, nx, ny, nz, pax, pay, paz, pbx, pby, pbz)``: the normal from the elliptical
-    capsule to the capsule, the witness on the elliptical capsule and on the capsule.
-    """
+def local_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a1, a2, hh,
+               p0x, p0y, p0z, p1x, p1y, p1z):
+    """The capsule in the elliptical capsule's frame: ``(cx, cy, cz, sx, sy, sz, h, mwx, mwy, mwz, swx,
+    swy, swz)`` with ``c = -m`` and ``s`` local, ``h`` the half-length, ``mw``, ``sw`` the world centre and
+    half-vector of the capsule."""
     mwx = 0.5 * (p0x + p1x)
     mwy = 0.5 * (p0y + p1y)
     mwz = 0.5 * (p0z + p1z)
@@ -533,9 +626,14 @@ def ec_round_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
         hh = 0.0
     if not (max(abs(sx), abs(sy), abs(sz)) > TINY_SEGMENT * emax):
         sx = sy = sz = 0.0
-    ok, hv, u0, u1, u2, xi1, xi2 = fast_solve(cx, cy, cz, rr, a0, a1, a2, hh, sx, sy, sz)
-    if not ok:
-        hv, u0, u1, u2, xi1, xi2 = exhaustive_solve(cx, cy, cz, rr, a0, a1, a2, hh, sx, sy, sz)
+    return cx, cy, cz, sx, sy, sz, hh, mwx, mwy, mwz, swx, swy, swz
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def world_result(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a1, a2, hh,
+                 mwx, mwy, mwz, swx, swy, swz, rr, hv, u0, u1, u2, xi1, xi2):
+    """``(distance, nx, ny, nz, pax, pay, paz, pbx, pby, pbz)`` in the world frame from the solution
+    ``H``, ``u``, ``xi`` (see :func:`ec_round_pair`)."""
     qx, qy, qz = _support_point(u0, u1, u2, a0, a1, a2)
     qz += xi1 * hh
     nx = R00 * u0 + R01 * u1 + R02 * u2
@@ -544,6 +642,24 @@ def ec_round_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
     return (-hv, nx, ny, nz,
             Cx + R00 * qx + R01 * qy + R02 * qz, Cy + R10 * qx + R11 * qy + R12 * qz, Cz + R20 * qx + R21 * qy + R22 * qz,
             mwx - xi2 * swx - rr * nx, mwy - xi2 * swy - rr * ny, mwz - xi2 * swz - rr * nz)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def ec_round_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a1, a2, hh,
+                  p0x, p0y, p0z, p1x, p1y, p1z, rr):
+    """Elliptical capsule (centre ``C``, rotation ``R``, semi-axes ``a``, half-length ``hh``) against
+    the capsule ``p0``-``p1`` of radius ``rr``, world frame, on scalars.
+
+    Returns ``(distance, nx, ny, nz, pax, pay, paz, pbx, pby, pbz)``: the normal from the elliptical
+    capsule to the capsule, the witness on the elliptical capsule and on the capsule.
+    """
+    cx, cy, cz, sx, sy, sz, hh, mwx, mwy, mwz, swx, swy, swz = local_pair(
+        Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a1, a2, hh, p0x, p0y, p0z, p1x, p1y, p1z)
+    ok, hv, u0, u1, u2, xi1, xi2 = fast_solve(cx, cy, cz, rr, a0, a1, a2, hh, sx, sy, sz)
+    if not ok:
+        hv, u0, u1, u2, xi1, xi2 = exhaustive_solve(cx, cy, cz, rr, a0, a1, a2, hh, sx, sy, sz)
+    return world_result(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a1, a2, hh,
+                        mwx, mwy, mwz, swx, swy, swz, rr, hv, u0, u1, u2, xi1, xi2)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -560,18 +676,11 @@ def _ec_round_row(C, R, D, h, P0, P1, r, sg, dist, pa, pb, normal, i):
 
 
 @njit(cache=True, error_model="numpy")
-def ec_round_batch(C, R, D, h, P0, P1, r, flip, dist, pa, pb, normal):
-    """:func:`ec_round_pair` over N rows (a sphere is a capsule with ``P0 = P1``, an ellipsoid has
-    ``h = 0``). ``pa`` receives the elliptical capsule's witness, ``pb`` the capsule's; ``flip``
-    negates the written normal (for pairs whose first shape is the capsule)."""
+def ec_round_rows(C, R, D, h, P0, P1, r, flip, dist, pa, pb, normal):
+    """:func:`ec_round_pair` over N rows, row by row: the reference the blocked batch
+    (:func:`one_ellipsoid_block.ec_round_batch`) is tested against. A sphere is a capsule with
+    ``P0 = P1``, an ellipsoid has ``h = 0``; ``pa`` receives the elliptical capsule's witness, ``pb``
+    the capsule's; ``flip`` negates the written normal (for pairs whose first shape is the capsule)."""
     sg = -1.0 if flip else 1.0
     for i in range(dist.shape[0]):
-        _ec_round_row(C, R, D, h, P0, P1, r, sg, dist, pa, pb, normal, i)
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def ec_round_batch_parallel(C, R, D, h, P0, P1, r, flip, dist, pa, pb, normal):
-    """:func:`ec_round_batch` over all cores (``prange``)."""
-    sg = -1.0 if flip else 1.0
-    for i in prange(dist.shape[0]):
         _ec_round_row(C, R, D, h, P0, P1, r, sg, dist, pa, pb, normal, i)
