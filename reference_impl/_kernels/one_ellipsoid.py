@@ -664,7 +664,7 @@ def ec_round_pair(Cx, Cy, Cz, R00, R01, R02, R10, R11, R12, R20, R21, R22, a0, a
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _ec_round_row(C, R, D, h, P0, P1, r, sg, dist, pa, pb, normal, i):
-    """Row ``i`` of :func:`ec_round_batch` (``sg`` multiplies the written normal)."""
+    """Row ``i`` of :func:`ec_round_rows` (``sg`` multiplies the written normal)."""
     d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = ec_round_pair(
         C[i, 0], C[i, 1], C[i, 2], R[i, 0, 0], R[i, 0, 1], R[i, 0, 2], R[i, 1, 0], R[i, 1, 1],
         R[i, 1, 2], R[i, 2, 0], R[i, 2, 1], R[i, 2, 2], D[i, 0], D[i, 1], D[i, 2], h[i],
