@@ -10,9 +10,8 @@ aligned and degenerate configurations, and at sizes where the point-conic code r
 
 import numpy as np
 import pytest
-from blocks import assert_rows_identical, rotations
+from blocks import assert_rows_identical, origin_pairs, rotations
 from hypothesis import given, settings
-from hypothesis import strategies as st
 from pairgen import CATEGORIES, DEFAULT_N, DEFAULT_SEED, build_shape, cached_pairs, random_shapes
 
 from reference_impl._kernels.one_ellipsoid import ec_round_rows
@@ -95,16 +94,8 @@ def test_extreme_sizes_match_the_scalar_kernel():
         assert_rows_identical(ec_round_batch, ec_round_rows, args, (False,))
 
 
-finite = st.floats(-1.0, 1.0, allow_nan=False, allow_subnormal=False)
-size = st.floats(1e-3, 1.0, allow_nan=False)
-
-
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.tuples(size, size, size), st.floats(0.0, 1.0), st.tuples(finite, finite, finite),
-                          st.tuples(finite, finite, finite), st.floats(0.0, 0.5)), min_size=1, max_size=2 * BLOCK + 3))
-def test_arbitrary_pairs_match_the_scalar_kernel(rows):
+@given(origin_pairs(2 * BLOCK + 3))
+def test_arbitrary_pairs_match_the_scalar_kernel(args):
     """Axis-aligned elliptical capsules at the origin against arbitrary segments, in any number."""
-    n = len(rows)
-    args = (np.zeros((n, 3)), np.broadcast_to(np.eye(3), (n, 3, 3)), [row[0] for row in rows],
-            [row[1] for row in rows], [row[2] for row in rows], [row[3] for row in rows], [row[4] for row in rows])
     assert_rows_identical(ec_round_batch, ec_round_rows, args, (False,))

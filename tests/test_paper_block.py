@@ -7,9 +7,8 @@ must be identical, on random batches and on the cases that leave the vectorised 
 """
 
 import numpy as np
-from blocks import assert_rows_identical, rotations
+from blocks import assert_rows_identical, origin_pairs, rotations
 from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from reference_impl._kernels.paper_block import BLOCK, paper_ec_capsule_batch
 from reference_impl._kernels.paper_kernels import paper_ec_capsule_rows
@@ -75,16 +74,8 @@ def test_axis_aligned_cases_match_the_scalar_kernel():
     _assert_same_as_rows(shift, Q, D, h, shift + np.einsum("nij,nj->ni", Q, p0), shift + np.einsum("nij,nj->ni", Q, p1), r)
 
 
-finite = st.floats(-1.0, 1.0, allow_nan=False, allow_subnormal=False)
-size = st.floats(1e-3, 1.0, allow_nan=False)
-
-
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.tuples(size, size, size), st.floats(0.0, 1.0), st.tuples(finite, finite, finite),
-                          st.tuples(finite, finite, finite), st.floats(0.0, 0.5)), min_size=1, max_size=2 * BLOCK + 3))
-def test_arbitrary_pairs_match_the_scalar_kernel(rows):
+@given(origin_pairs(2 * BLOCK + 3))
+def test_arbitrary_pairs_match_the_scalar_kernel(args):
     """Axis-aligned elliptical capsules at the origin against arbitrary segments, in any number."""
-    n = len(rows)
-    _assert_same_as_rows(np.zeros((n, 3)), np.broadcast_to(np.eye(3), (n, 3, 3)), [row[0] for row in rows],
-                         [row[1] for row in rows], [row[2] for row in rows], [row[3] for row in rows],
-                         [row[4] for row in rows])
+    _assert_same_as_rows(*args)

@@ -8,9 +8,11 @@ the latency of its divisions and square roots. Here each row of a block walks wi
 solved at once (:mod:`lockstep`), and each row resumes its walk where it stopped. Rows the fast path
 does not certify run :func:`one_ellipsoid.exhaustive_solve`, as in the scalar kernel.
 
-The walk's state lives in column scratch between the rounds (``S[column * BLOCK + row]``). The
-per-row steps are inlined: a compiled call that takes arrays costs atomic reference-count updates,
-as much as the solve it would wait for.
+The walk's state lives in column scratch between the rounds (``S[column * BLOCK + row]``); the
+inputs are read in place (transposed into the scratch they pushed it out of L1, which cost what
+the lockstep solve saves). The loop of :func:`_advance` repeats the skeleton of
+:func:`one_ellipsoid.fast_solve` because it stops and resumes at each problem; its steps are the
+shared pieces.
 """
 
 from __future__ import annotations
