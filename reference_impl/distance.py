@@ -97,10 +97,18 @@ def _round(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return arrays["a"], arrays["b"], arrays["radius"]
 
 
+def _zeros_readonly(n: int) -> np.ndarray:
+    """Half-lengths of ellipsoids: read-only like the shapes' own arrays, so that ellipsoids and
+    elliptical capsules reach a kernel with the same numba types (one compilation, not two)."""
+    h = np.zeros(n)
+    h.setflags(write=False)
+    return h
+
+
 def _elliptic(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Centre, rotation, semi-axes and half-length (0 for an ellipsoid), no copies."""
     arrays = shape.arrays()
-    h = arrays["half_length"] if isinstance(shape, EllipticalCapsule) else np.zeros(len(shape))
+    h = arrays["half_length"] if isinstance(shape, EllipticalCapsule) else _zeros_readonly(len(shape))
     return arrays["center"], arrays["rotation"], arrays["semi_axes"], h
 
 

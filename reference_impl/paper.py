@@ -44,7 +44,7 @@ import numpy as np
 
 from ._kernels.paper_block import paper_ec_capsule_batch
 from ._kernels.paper_kernels import paper_capsule_batch
-from .distance import _broadcast_pair
+from .distance import _broadcast_pair, _zeros_readonly
 from .result import DistanceResult
 from .shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 
@@ -69,7 +69,7 @@ def _segment(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _elliptic(shape: Shape) -> tuple[np.ndarray, ...]:
     arrays = shape.arrays()
-    h = arrays["half_length"] if isinstance(shape, EllipticalCapsule) else np.zeros(len(shape))
+    h = arrays["half_length"] if isinstance(shape, EllipticalCapsule) else _zeros_readonly(len(shape))
     return arrays["center"], arrays["rotation"], arrays["semi_axes"], h
 
 

@@ -18,6 +18,14 @@ def rotations(rng: np.random.Generator, n: int) -> np.ndarray:
     ], 1)
 
 
+def _readonly(x) -> np.ndarray:
+    """A read-only contiguous float64 copy: the numba types the public API passes (shapes keep
+    their arrays read-only), so the kernels compiled for it are reused, not compiled again."""
+    a = np.array(x, dtype=float, order="C", copy=True)
+    a.setflags(write=False)
+    return a
+
+
 def assert_rows_identical(blocked, rows, arrays, flags=()):
     """``blocked(*arrays, *flags, dist, pa, pb, normal)`` writes exactly what ``rows`` writes.
 
@@ -26,11 +34,11 @@ def assert_rows_identical(blocked, rows, arrays, flags=()):
     blocked, rows : callable
         Kernels with the calling convention above (inputs, then flags, then the four outputs).
     arrays : sequence of array_like
-        Inputs with leading N (made contiguous float64 here).
+        Inputs with leading N (passed as read-only contiguous float64 copies).
     flags : sequence
         Scalar arguments between the inputs and the outputs.
     """
-    args = [np.ascontiguousarray(x, dtype=float) for x in arrays]
+    args = [_readonly(x) for x in arrays]
     n = len(args[-1])
     got = [np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))]
     want = [np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))]
