@@ -44,7 +44,7 @@ import numpy as np
 
 from ._kernels.paper_block import paper_ec_capsule_batch
 from ._kernels.paper_kernels import paper_capsule_batch
-from .distance import _broadcast_pair, _zeros_readonly
+from .distance import _broadcast_pair, _elliptic, _round
 from .result import DistanceResult
 from .shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 
@@ -58,19 +58,6 @@ def supports(kind_a: str, kind_b: str) -> bool:
     """Whether the paper defines a distance for this pair of shape kinds."""
     elliptic = {"ellipsoid", "elliptical_capsule"}
     return not (kind_a in elliptic and kind_b in elliptic)
-
-
-def _segment(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    arrays = shape.arrays()
-    if isinstance(shape, Sphere):
-        return arrays["center"], arrays["center"], arrays["radius"]
-    return arrays["a"], arrays["b"], arrays["radius"]
-
-
-def _elliptic(shape: Shape) -> tuple[np.ndarray, ...]:
-    arrays = shape.arrays()
-    h = arrays["half_length"] if isinstance(shape, EllipticalCapsule) else _zeros_readonly(len(shape))
-    return arrays["center"], arrays["rotation"], arrays["semi_axes"], h
 
 
 def signed_distance(A: Shape, B: Shape) -> DistanceResult:
@@ -98,11 +85,11 @@ def signed_distance(A: Shape, B: Shape) -> DistanceResult:
     normal = np.empty((n, 3))
     contiguous = lambda arrays: [np.ascontiguousarray(x) for x in arrays]  # noqa: E731
     if isinstance(A, _ROUND) and isinstance(B, _ROUND):
-        paper_capsule_batch(*contiguous(_segment(A) + _segment(B)), dist, pa, pb, normal)
+        paper_capsule_batch(*contiguous(_round(A) + _round(B)), dist, pa, pb, normal)
     elif isinstance(A, _ELLIPTIC) and isinstance(B, _ROUND):
-        paper_ec_capsule_batch(*contiguous(_elliptic(A) + _segment(B)), dist, pa, pb, normal)
+        paper_ec_capsule_batch(*contiguous(_elliptic(A) + _round(B)), dist, pa, pb, normal)
     elif isinstance(A, _ROUND) and isinstance(B, _ELLIPTIC):
-        paper_ec_capsule_batch(*contiguous(_elliptic(B) + _segment(A)), dist, pb, pa, normal)
+        paper_ec_capsule_batch(*contiguous(_elliptic(B) + _round(A)), dist, pb, pa, normal)
         normal = -normal
     else:
         raise NotImplementedError(

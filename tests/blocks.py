@@ -6,18 +6,6 @@ import numpy as np
 from hypothesis import strategies as st
 
 
-def rotations(rng: np.random.Generator, n: int) -> np.ndarray:
-    """``n`` random rotation matrices, shape (n, 3, 3)."""
-    q = rng.normal(size=(n, 4))
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], 1)
-
-
 def _readonly(x) -> np.ndarray:
     """A read-only contiguous float64 copy: the numba types the public API passes (shapes keep
     their arrays read-only), so the kernels compiled for it are reused, not compiled again."""
