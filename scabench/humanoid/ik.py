@@ -10,7 +10,8 @@ feedback term, so that the integration does not drift:
 
     v dt = (x_d[k+1] - x_d[k]) + K dt (x_d[k] - x(q[k]))
 
-(closed-loop IK; with ``K dt = 1`` each step aims straight at the next target). Orientation tasks use
+(closed-loop IK; with ``K dt = 1`` each step aims straight at the next target). Further DLS steps in
+the same frame (``IKOptions.iterations``) correct what is left, warm-started from the first. Orientation tasks use
 rotation vectors, ``log(R_d[k+1] R_d[k]^T) + K dt log(R_d[k] R(q[k])^T)`` against the angular
 Jacobian, scaled by a length (``orientation_scale``, metres per radian) so that every task row is in
 metres and one damping constant fits all.
@@ -23,7 +24,8 @@ et al.): with the performance criterion
 ``W_ii = 1 + |dH/dq_i|`` while joint i moves towards its nearer limit (|dH/dq_i| growing) and 1 otherwise.
 Chan & Dubey judge the direction from the previous step; here it is judged from a predictor step
 with ``W = I`` in the same frame, because a joint that rests at its limit has a zero previous step
-and would stay locked there for ever. Joint angles are finally clamped to the limits.
+and would stay locked there for ever. Joint angles are finally clamped to the limits and to the
+actuator speed bound (``IKOptions.max_joint_speed``): a box around the frame's start posture.
 """
 
 from __future__ import annotations
@@ -65,18 +67,26 @@ class IKOptions:
     max_weight : float
         Cap on ``W_ii`` (it is infinite at a limit).
     iterations : int
-        DLS steps per frame; the first follows eq (17), the others (if any) correct the remaining
-        error to the frame's target.
+        DLS steps per frame; the first follows eq (17), the others correct the remaining error to
+        the frame's target, so that a frame's lag does not carry into the next one.
     joint_limit_weighting : bool
         Use the W of Chan & Dubey (True) or W = I (False). Limits are clamped either way.
+    max_joint_speed : float
+        Actuator speed bound, rad/s: no joint moves more than ``max_joint_speed * dt`` per frame
+        (``inf`` for none). It is a property of the robot, not a filter: where the mocap demands
+        more (a pass beside the shoulder chart's singular line, a glitch in the capture) the IK
+        falls behind its targets instead of flipping, and :func:`track` reports the frames at the
+        bound. The default, 25 rad/s, is above the fastest limb-segment rotation of real dance
+        capture (about 18 rad/s in the shipped clips) and below human peak joint speeds in throwing.
     """
 
     damping: float = 0.04
     feedback: float = 1.0
     orientation_scale: float = 0.3
     max_weight: float = 1e6
-    iterations: int = 1
+    iterations: int = 3
     joint_limit_weighting: bool = True
+    max_joint_speed: float = 25.0
 
     def __post_init__(self):
         if not (np.isfinite(self.damping) and self.damping >= 0):
@@ -89,6 +99,8 @@ class IKOptions:
             raise ValueError(f"max_weight: must be >= 1, got {self.max_weight!r}")
         if not (isinstance(self.iterations, int) and self.iterations >= 1):
             raise ValueError(f"iterations: must be an integer >= 1, got {self.iterations!r}")
+        if not self.max_joint_speed > 0:
+            raise ValueError(f"max_joint_speed: must be > 0 rad/s (inf for no bound), got {self.max_joint_speed!r}")
 
 
 @dataclass(frozen=True)
@@ -144,12 +156,15 @@ class IKResult:
         Diagonal of W used for the step into each frame (row 0: ones).
     dt : float
     options : IKOptions
+    at_speed_bound : ndarray of bool, shape (T, n_dof)
+        Joints whose step into each frame was stopped by ``options.max_joint_speed`` (row 0: False).
     """
 
     q: np.ndarray
     weights: np.ndarray
     dt: float
     options: IKOptions
+    at_speed_bound: np.ndarray
 
 
 # --- plain-numpy reference formulas (used by tests and for single steps) -------------------------
@@ -388,13 +403,14 @@ def _weighted_step(J, rhs, active, lower, upper, q, damping, max_weight, use_wei
 @nb.njit(cache=True)
 def _track(q0, pos_body, pos_local, pos_targets, pos_w, ori_body, ori_targets, ori_w, ori_scale,
            parent_body, origin, axis, dof, mask, lower, upper, active, damping, feedback, max_weight,
-           iterations, use_weights, n_frames):
+           iterations, use_weights, n_frames, max_step):
     n = q0.shape[0]
     n_bodies = mask.shape[0]
     n_joints = parent_body.shape[0]
     m = 3 * (pos_body.shape[0] + ori_body.shape[0])
     qs = np.empty((n_frames, n))
     ws = np.ones((n_frames, n))
+    bound = np.zeros((n_frames, n), dtype=np.bool_)
     R = np.empty((n_bodies, 3, 3))
     p = np.empty((n_bodies, 3))
     axis_w = np.empty((n_joints, 3))
@@ -409,11 +425,16 @@ def _track(q0, pos_body, pos_local, pos_targets, pos_w, ori_body, ori_targets, o
             _build_tasks(q, k, k + 1, it == 0, feedback, pos_body, pos_local, pos_targets, pos_w, ori_body,
                          ori_targets, ori_w, ori_scale, parent_body, origin, axis, dof, mask, R, p, axis_w, J, rhs)
             _weighted_step(J, rhs, active, lower, upper, q, damping, max_weight, use_weights, w, dq)
+            # Joint limits and the joint-speed bound together: a box around the frame's start posture.
             for i in range(n):
-                q[i] = min(upper[i], max(lower[i], q[i] + dq[i]))
+                lo = max(lower[i], qs[k, i] - max_step)
+                hi = min(upper[i], qs[k, i] + max_step)
+                q[i] = min(hi, max(lo, q[i] + dq[i]))
         qs[k + 1] = q
         ws[k + 1] = w
-    return qs, ws
+        for i in range(n):
+            bound[k + 1, i] = abs(q[i] - qs[k, i]) >= max_step * (1.0 - 1e-12)
+    return qs, ws, bound
 
 
 # --- public API ---------------------------------------------------------------------------------
@@ -471,8 +492,8 @@ def track(model: Humanoid, targets: IKTargets, q0, dt: float, options: IKOptions
     q0 : array-like, shape (n_dof,)
         Posture at frame 0 (clamped to the limits), e.g. from :func:`fit_posture`.
     dt : float
-        Frame interval in seconds (kept for the record: eq 17's ``v dt`` is formed from target
-        differences, so the result does not depend on it).
+        Frame interval in seconds. Eq 17's ``v dt`` is formed from target differences; ``dt`` sets
+        the per-frame step that ``options.max_joint_speed`` allows.
     options : IKOptions, optional
     active : sequence of str or int, optional
         Joints the IK may move (default all); the others stay at ``q0``.
@@ -488,13 +509,13 @@ def track(model: Humanoid, targets: IKTargets, q0, dt: float, options: IKOptions
     if q0.ndim != 1:
         raise ValueError(f"q0: expected shape ({model.n_dof},), got {q0.shape}")
     arrays = _task_arrays(model, targets)
-    qs, ws = _track(
+    qs, ws, bound = _track(
         q0, *arrays, options.orientation_scale, model.joint_parent_body, model.joint_origin,
         model.joint_axis, model.joint_dof, model.body_joint_mask, model.lower, model.upper,
         _active_mask(model, active), options.damping, options.feedback, options.max_weight, options.iterations,
-        options.joint_limit_weighting, targets.n_frames,
+        options.joint_limit_weighting, targets.n_frames, options.max_joint_speed * dt,
     )
-    return IKResult(qs, ws, float(dt), options)
+    return IKResult(qs, ws, float(dt), options, bound)
 
 
 def _residual_fn(model: Humanoid, targets: IKTargets, options: IKOptions, active_idx: np.ndarray, q_fixed: np.ndarray):
@@ -549,6 +570,25 @@ def _residual_fn(model: Humanoid, targets: IKTargets, options: IKOptions, active
     return residual, jacobian
 
 
+#: Two fits whose residual norms differ by less than this (metres) reach the targets equally well.
+_EQUAL_FIT_M = 1e-6
+
+
+def _preferred_solution(solutions, lower, upper):
+    """The best fit; among fits that reach the targets equally well, the one farthest from the limits.
+
+    A 3-angle chart reaches most postures on two branches (for the shoulder: abduction + 180 deg,
+    180 deg - flexion, rotation + 180 deg); the branch near the middle of the ranges is the one a
+    tracked motion can continue on without running into a limit.
+    """
+    norms = np.array([np.sqrt(2.0 * s.cost) for s in solutions])
+    tied = [s for s, n in zip(solutions, norms) if n <= norms.min() + _EQUAL_FIT_M]
+    span = upper - lower
+    with np.errstate(divide="ignore"):
+        crowding = [float(np.sum(span**2 / (4.0 * (upper - s.x) * (s.x - lower)))) for s in tied]
+    return tied[int(np.argmin(crowding))]
+
+
 def fit_posture(
     model: Humanoid,
     targets: IKTargets,
@@ -562,7 +602,9 @@ def fit_posture(
 
     Minimises the task errors (metres; orientation as ``orientation_scale * theta`` for small
     angles) with ``scipy.optimize.least_squares`` (trust-region reflective, analytic Jacobian) from
-    ``q_init`` and ``n_starts - 1`` random postures, keeping the best.
+    ``q_init`` and ``n_starts - 1`` random postures, keeping the best; of fits that reach the targets
+    equally well (to 1e-6 m), the one farthest from the joint limits (the criterion H of the
+    weighting), so that the tracked motion starts on the branch of the chart it can continue on.
 
     Parameters
     ----------
@@ -594,13 +636,13 @@ def fit_posture(
     lo, hi = model.lower[active_idx], model.upper[active_idx]
     rng = np.random.default_rng(seed)
     starts = [q_init[active_idx]] + [rng.uniform(lo, hi) for _ in range(max(0, n_starts - 1))]
-    best = None
+    solutions = []
     for x0 in starts:
         # Strictly inside the bounds, as least_squares' trf requires.
         x0 = np.clip(x0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
-        sol = least_squares(residual, x0, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0, xtol=1e-10, ftol=1e-10)
-        if best is None or sol.cost < best.cost:
-            best = sol
+        solutions.append(least_squares(residual, x0, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0,
+                                       xtol=1e-10, ftol=1e-10))
+    best = _preferred_solution(solutions, lo, hi)
     q = q_init.copy()
     q[active_idx] = best.x
     rms = float(np.sqrt(np.mean(best.fun**2))) if best.fun.size else 0.0

@@ -68,7 +68,8 @@ def test_segment_directions_are_kept_and_lengths_scaled(model):
     # Frames 30-44: the test skeleton holds its left arm straight out sideways (53 cm); the humanoid's is 50 cm.
     wrist = result.target("left_wrist")[40]
     shoulder = forward_kinematics(model, result.q[40]).landmarks[model.landmark_index("left_shoulder")]
-    np.testing.assert_allclose(wrist - shoulder, [0, 0.50, 0], atol=1e-9)
+    # The arm targets hang from the waist pass's chest; the full pass holds the chest to ~1e-5 m.
+    np.testing.assert_allclose(wrist - shoulder, [0, 0.50, 0], atol=1e-5)
     assert result.tracking_errors(model)[:, :4].max() < 0.01
     assert result.q[40, model.dof_index("left_shoulder_abduction")] == pytest.approx(np.pi / 2, abs=0.01)
     # Frames 45-60 move and turn the whole body: the posture does not change.

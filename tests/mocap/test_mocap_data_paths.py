@@ -6,6 +6,7 @@ No test touches the network: downloads go through file:// URLs or a fake pooch d
 import hashlib
 import re
 from pathlib import Path
+from urllib.parse import unquote
 
 import pytest
 
@@ -175,6 +176,7 @@ def test_registry_matches_sources_md():
         "cmu_05_20_modern_dance",
         "cmu_131_01_start_walk_stop",
         "cmu_131_03_start_hop_stop",
+        "cmu_05_03_modern_dance",
     }
     sources = data.REPO_ROOT.parent / "shared" / "data" / "mocap" / "SOURCES.md"
     if not sources.is_file():
@@ -186,8 +188,10 @@ def test_registry_matches_sources_md():
         assert f"{entry.frames} @ 120 fps" in row
         assert re.fullmatch(r"https://raw\.githubusercontent\.com/[\w.-]+/[\w.-]+/[0-9a-f]{40}/.+\.bvh", entry.url)
         repo, commit = entry.url.split("/")[3:5], entry.url.split("/")[5]
+        assert unquote(entry.url.rsplit("/", 1)[1]) in text
         assert f"{'/'.join(repo)} @ {commit}" in text
     assert registry["cmu_05_20_modern_dance"].first_frame == 1
+    assert registry["cmu_05_03_modern_dance"].first_frame == 1
 
 
 def test_registry_validation_names_the_field(tmp_path):
