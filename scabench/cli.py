@@ -266,6 +266,11 @@ def _add_dance(sub):
         "every output.",
     )
     p.add_argument("--clip", required=True, help="shipped clip name (e.g. cmu_94_01_indian_dance) or a BVH path")
+    p.add_argument("--skeleton-map", metavar="MAP.toml",
+                   help="skeleton map of the clip's joints (default: the clip's registered map, or the shipped map "
+                        "whose joints the clip has). Only `unit_m`, `up` and [landmarks] are required: without "
+                        "[frames], `forward` and `left`, the pelvis and chest frames and the facing come from the "
+                        "hip, spine and shoulder lines; see cases/skeleton_maps/")
     p.add_argument("--model", choices=("exact", "paper"), default="exact",
                    help="collision model the avoidance reacts to (metrics always use the exact one)")
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), metavar="VARIANT",
@@ -282,11 +287,16 @@ def _cmd_dance(args) -> int:
     from .dance_run import run_dance
 
     metrics = run_dance(args.clip, args.model, args.variants, args.out,
-                        DanceConfig(theta_col=float(np.deg2rad(args.theta_col_deg))))
+                        DanceConfig(theta_col=float(np.deg2rad(args.theta_col_deg))), skeleton_map=args.skeleton_map)
     for name, row in metrics["variants"].items():
         print(f"{name:11s} max penetration {row['max_penetration_m'] * 100:6.2f} cm  frames in collision "
               f"{row['frames_in_collision']:5d}  jerk rms {row['jerk_rms_rad_s3']:10.4g} rad/s^3  "
               f"{row['runtime_s']:.1f} s")
+    cont = metrics["continuity"]
+    retarget_jumps = [j for j in cont["jumps"] if j["cause"] == "retargeting"]
+    print(f"retargeting: {len(retarget_jumps)} joint steps faster than {cont['speed_bar_rad_s']:g} rad/s where the "
+          f"capture is slower; {cont['mocap_fast_steps']} steps where the capture itself moves faster"
+          + "".join(f"\n  frame {j['frame']}: {j['joint']} {j['step_deg']:+.1f} deg" for j in retarget_jumps[:10]))
     print(f"wrote {Path(args.out) / metrics['clip'] / args.model / 'metrics.json'}\n{metrics['credit']}")
     return 0
 

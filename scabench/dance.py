@@ -413,7 +413,7 @@ def correct_trajectory(model, q_ik: np.ndarray, variant: str, collision_model: s
 
 
 def dance_metrics(model, q: np.ndarray, q_ik: np.ndarray, fps: float, wrist_targets: np.ndarray,
-                  evaluator: PairEvaluator | None = None) -> tuple[dict, np.ndarray]:
+                  evaluator: PairEvaluator | None = None, elbow_targets: np.ndarray | None = None) -> tuple[dict, np.ndarray]:
     """Metrics of one corrected trajectory, measured with the exact model.
 
     Parameters
@@ -424,13 +424,17 @@ def dance_metrics(model, q: np.ndarray, q_ik: np.ndarray, fps: float, wrist_targ
     fps : float
     wrist_targets : array, shape (T, 2, 3)
         Mocap wrist targets (left, right) in the humanoid's frame.
+    evaluator : PairEvaluator, optional
+    elbow_targets : array, shape (T, 2, 3), optional
+        Mocap elbow targets (left, right); without them ``elbow_error_rms_m`` is NaN.
 
     Returns
     -------
     metrics : dict
         ``max_penetration_m``, ``frames_in_collision``, ``penetration_integral_m_s``,
-        ``jerk_rms_rad_s3``, ``jerk_max_rad_s3``, ``max_joint_step_rad``, ``tracking_rms_rad``,
-        ``wrist_error_rms_m``.
+        ``jerk_rms_rad_s3``, ``jerk_max_rad_s3``, ``max_joint_step_rad``, ``max_joint_speed_rad_s``
+        (``max_joint_step_rad * fps``), ``tracking_rms_rad``, ``wrist_error_rms_m``,
+        ``elbow_error_rms_m``.
     distances : array, shape (T, P)
         Exact distances (with the structural allowance) of every collision pair.
     """
@@ -441,16 +445,23 @@ def dance_metrics(model, q: np.ndarray, q_ik: np.ndarray, fps: float, wrist_targ
     dt = 1.0 / fps
     penetration = np.maximum(-d, 0.0)
     jerk = np.diff(q, n=3, axis=0) / dt**3
-    wrists = landmark_positions(model, q, ["left_wrist", "right_wrist"])
+    arm = landmark_positions(model, q, ["left_wrist", "right_wrist", "left_elbow", "right_elbow"])
+
+    def rms_error(points, targets):
+        return float(np.sqrt(np.mean(np.sum((points - targets) ** 2, axis=-1))))
+
+    max_step = float(np.abs(np.diff(q, axis=0)).max()) if len(q) > 1 else 0.0
     metrics = {
         "max_penetration_m": float(penetration.max()) if penetration.size else 0.0,
         "frames_in_collision": int((d < 0).any(axis=1).sum()),
         "penetration_integral_m_s": float(penetration.sum() * dt),
         "jerk_rms_rad_s3": float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
         "jerk_max_rad_s3": float(np.abs(jerk).max()) if jerk.size else 0.0,
-        "max_joint_step_rad": float(np.abs(np.diff(q, axis=0)).max()) if len(q) > 1 else 0.0,
+        "max_joint_step_rad": max_step,
+        "max_joint_speed_rad_s": max_step * fps,
         "tracking_rms_rad": float(np.sqrt(np.mean((q - q_ik) ** 2))),
-        "wrist_error_rms_m": float(np.sqrt(np.mean(np.sum((wrists - wrist_targets) ** 2, axis=-1)))),
+        "wrist_error_rms_m": rms_error(arm[:, :2], wrist_targets),
+        "elbow_error_rms_m": float("nan") if elbow_targets is None else rms_error(arm[:, 2:], elbow_targets),
     }
     return metrics, d
 

@@ -22,6 +22,8 @@ METRIC_KEYS = (
     "max_joint_step_rad",
     "tracking_rms_rad",
     "wrist_error_rms_m",
+    "elbow_error_rms_m",
+    "max_joint_speed_rad_s",
     "runtime_s",
 )
 
@@ -31,11 +33,43 @@ def clip_label(clip: str) -> str:
     return Path(clip).stem if clip.endswith(".bvh") else clip
 
 
-def _retarget(clip: str):
+def _retarget(clip: str, skeleton_map: str | None = None):
     from .humanoid import load_humanoid, retarget_clip
+    from .mocap.skeleton_map import load_skeleton_map
 
     model = load_humanoid()
-    return model, retarget_clip(clip, model=model)
+    smap = load_skeleton_map(skeleton_map) if skeleton_map else None
+    return model, retarget_clip(clip, model=model, skeleton_map=smap)
+
+
+def _arm_targets(r, joint: str) -> np.ndarray:
+    return np.stack([r.target(f"left_{joint}"), r.target(f"right_{joint}")], axis=1)
+
+
+def continuity_unit(clip: str, skeleton_map: str | None = None) -> pd.DataFrame:
+    """Continuity of the retargeted (uncorrected) motion of one clip: a one-row table.
+
+    Columns: ``max_mocap_speed_rad_s`` (fastest limb segment of the capture), ``mocap_fast_steps``
+    (steps where the capture itself moves faster than the bar), ``frames_at_speed_bound`` (frames
+    where the IK's actuator bound stopped a joint), ``jumps`` (JSON list of
+    :class:`scabench.humanoid.continuity.JointJump` dicts) and ``speed_bar_rad_s``.
+    """
+    import json
+
+    from .humanoid.continuity import DEFAULT_SPEED_BAR, joint_jumps, mocap_speed
+
+    model, r = _retarget(clip, skeleton_map)
+    speed = mocap_speed(r.human).max(axis=1)
+    jumps = joint_jumps(r.q, r.fps, model.dof_names, speed, DEFAULT_SPEED_BAR)
+    return pd.DataFrame([{
+        "clip": clip_label(clip),
+        "skeleton_map": r.skeleton_map,
+        "speed_bar_rad_s": DEFAULT_SPEED_BAR,
+        "max_mocap_speed_rad_s": float(speed.max()) if speed.size else 0.0,
+        "mocap_fast_steps": int((speed > DEFAULT_SPEED_BAR).sum()),
+        "frames_at_speed_bound": int(r.ik.at_speed_bound.any(axis=1).sum()),
+        "jumps": json.dumps([j.as_dict() for j in jumps]),
+    }])
 
 
 def _series(model, q, distances, variant: str) -> pd.DataFrame:
@@ -48,7 +82,7 @@ def _series(model, q, distances, variant: str) -> pd.DataFrame:
 
 
 def dance_unit(clip: str, collision_model: str, variant: str, series_path: str | None = None,
-               config: dict | None = None) -> pd.DataFrame:
+               config: dict | None = None, skeleton_map: str | None = None) -> pd.DataFrame:
     """One (clip, collision model, variant): a one-row metrics table; optionally the time series.
 
     Parameters
@@ -63,14 +97,16 @@ def dance_unit(clip: str, collision_model: str, variant: str, series_path: str |
         Where to write the per-frame CSV (gzip): joint angles and exact pair distances.
     config : dict, optional
         :class:`DanceConfig` fields.
+    skeleton_map : str, optional
+        Path of a skeleton-map TOML file (default: the clip's registered map, or detected).
     """
     cfg = DanceConfig(**(config or {}))
-    model, r = _retarget(clip)
+    model, r = _retarget(clip, skeleton_map)
     t0 = time.perf_counter()
     q = correct_trajectory(model, r.q, variant, collision_model, cfg)
     runtime = time.perf_counter() - t0
-    wrists = np.stack([r.target("left_wrist"), r.target("right_wrist")], axis=1)
-    metrics, distances = dance_metrics(model, q, r.q, r.fps, wrists)
+    metrics, distances = dance_metrics(model, q, r.q, r.fps, _arm_targets(r, "wrist"),
+                                       elbow_targets=_arm_targets(r, "elbow"))
     if series_path:
         path = Path(series_path)
         frame = _series(model, q, distances, variant)
@@ -89,8 +125,12 @@ def dance_unit(clip: str, collision_model: str, variant: str, series_path: str |
 
 
 def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_dir: str | Path = "reports/dance",
-              config: DanceConfig | None = None, progress: bool = True) -> dict:
+              config: DanceConfig | None = None, progress: bool = True, skeleton_map: str | None = None) -> dict:
     """Run the variants on one clip, write ``<out>/<clip>/<model>/metrics.json`` and the time series.
+
+    ``skeleton_map`` is the path of a skeleton-map TOML file (default: the clip's registered map, or
+    the shipped map whose joints the clip has). metrics.json's ``continuity`` holds the retargeted
+    motion's joint jumps (frame, joint, size, and whether the capture itself moved that fast).
 
     Returns
     -------
@@ -108,9 +148,12 @@ def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_
     out = Path(out_dir) / label / collision_model
     units = [Unit("dance", f"{label}__{collision_model}__{v}", dance_unit,
                   {"clip": clip, "collision_model": collision_model, "variant": v,
-                   "series_path": str(out / f"series_{v.replace('+', '_')}.csv.gz"), "config": config.as_dict()})
+                   "series_path": str(out / f"series_{v.replace('+', '_')}.csv.gz"), "config": config.as_dict(),
+                   "skeleton_map": skeleton_map})
              for v in variants]
+    units.append(Unit("dance", f"{label}__continuity", continuity_unit, {"clip": clip, "skeleton_map": skeleton_map}))
     frames = run_units(units, out, workers=1, progress=progress, description=f"dance {label}")
+    continuity = frames.pop(units[-1].key)
     table = pd.concat(frames.values(), ignore_index=True)
     first = table.iloc[0]
     metrics = {
@@ -124,10 +167,20 @@ def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_
         "credit": CMU_CREDIT,
         "variants": {row["variant"]: {k: (int(row[k]) if k == "frames_in_collision" else float(row[k]))
                                       for k in METRIC_KEYS} for _, row in table.iterrows()},
+        "continuity": _continuity_record(continuity.iloc[0]),
     }
     atomic_write_json(out / "metrics.json", metrics)
     atomic_write_text(out / "metrics.md", _markdown(metrics))
     return metrics
+
+
+def _continuity_record(row) -> dict:
+    import json
+
+    return {"skeleton_map": row["skeleton_map"], "speed_bar_rad_s": float(row["speed_bar_rad_s"]),
+            "max_mocap_speed_rad_s": float(row["max_mocap_speed_rad_s"]),
+            "mocap_fast_steps": int(row["mocap_fast_steps"]), "frames_at_speed_bound": int(row["frames_at_speed_bound"]),
+            "jumps": json.loads(row["jumps"])}
 
 
 def _markdown(metrics: dict) -> str:

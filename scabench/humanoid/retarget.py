@@ -35,7 +35,8 @@ from .ik import IKOptions, IKResult, IKTargets, fit_posture, track
 from .kinematics import forward_kinematics
 from .model import Humanoid
 
-__all__ = ["RetargetOptions", "Retargeted", "retarget", "retarget_clip", "base_frame_landmarks", "ARM_CHAINS", "LEG_CHAINS"]
+__all__ = ["RetargetOptions", "Retargeted", "retarget", "retarget_clip", "registered_skeleton_map", "base_frame_landmarks",
+           "ARM_CHAINS", "LEG_CHAINS"]
 
 #: (root joint, middle, end) landmarks of each limb, as both the model and the skeleton maps name them.
 ARM_CHAINS = (("left_shoulder", "left_elbow", "left_wrist"), ("right_shoulder", "right_elbow", "right_wrist"))
@@ -305,7 +306,8 @@ def retarget_clip(
     """Load a clip (a registered name or a BVH path) and :func:`retarget` it.
 
     For a registered clip, frames before its ``first_frame`` (a calibration T-pose) are dropped
-    and its registered skeleton map is used; otherwise the map is detected from the joint names.
+    and its registered skeleton map (a shipped map's name or a map file's path) is used unless
+    ``skeleton_map`` is given; otherwise the map is detected from the joint names.
 
     Parameters
     ----------
@@ -323,7 +325,6 @@ def retarget_clip(
     import os
 
     from ..data import load_clip, load_clip_registry
-    from ..mocap.skeleton_map import shipped_skeleton_maps
     from .model import load_humanoid
 
     model = model or load_humanoid()
@@ -334,5 +335,27 @@ def retarget_clip(
     if entry is not None:
         frames = slice(entry.first_frame, None)
         if skeleton_map is None and entry.skeleton_map:
-            skeleton_map = shipped_skeleton_maps()[entry.skeleton_map]
+            skeleton_map = registered_skeleton_map(entry.skeleton_map)
     return retarget(clip, model, skeleton_map, options, frames)
+
+
+def registered_skeleton_map(name_or_path: str, base=None) -> SkeletonMap:
+    """A clip registry's ``skeleton_map``: a shipped map's name, or a map file's path.
+
+    A relative path is taken from ``base`` (default: the folder of the shipped clip registry).
+    """
+    from pathlib import Path
+
+    from ..data import CLIPS_REGISTRY
+    from ..mocap.skeleton_map import load_skeleton_map, shipped_skeleton_maps
+
+    shipped = shipped_skeleton_maps()
+    if name_or_path in shipped:
+        return shipped[name_or_path]
+    path = Path(name_or_path)
+    if not path.is_absolute():
+        path = Path(base if base is not None else Path(CLIPS_REGISTRY).parent) / path
+    if path.suffix.lower() != ".toml" or not path.is_file():
+        raise ValueError(f"skeleton_map: {name_or_path!r} is neither a shipped map ({', '.join(sorted(shipped))}) "
+                         f"nor a map file")
+    return load_skeleton_map(path)

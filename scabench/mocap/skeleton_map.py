@@ -1,11 +1,14 @@
 """Skeleton maps: which joints of a BVH skeleton stand for the humanoid's landmarks.
 
 A map (a TOML file, see ``cases/skeleton_maps/``) names, for each landmark of :data:`LANDMARKS`,
-the BVH joint at that place; gives the BVH's world axes as the humanoid's directions (forward,
-left, up) and its unit in metres; and names the joints whose global rotation is the anatomical
-frame of the pelvis and the chest. Two maps ship, one per naming style of the CMU conversions;
-:func:`detect_skeleton_map` picks the one whose joints all exist in a clip. Any other skeleton
-needs a map file of its own (:func:`load_skeleton_map`).
+the BVH joint at that place, and gives the BVH's unit in metres and its up axis. Optionally it
+gives the world's forward and left axes and ``[frames]``, the joints whose global rotation is the
+anatomical frame of the pelvis and the chest (their rest pose must then be aligned with the
+axes). Without ``[frames]`` those frames come from landmark positions alone (:func:`landmark_frames`:
+the hip line, the shoulder line and the spine), so a skeleton whose joints' rest frames point
+anywhere (many exporters put every bone along its local x axis) works too. Two maps ship, one per
+naming style of the CMU conversions; :func:`detect_skeleton_map` picks the one whose joints all
+exist in a clip. Any other skeleton needs a map file of its own (:func:`load_skeleton_map`).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ __all__ = [
     "shipped_skeleton_maps",
     "detect_skeleton_map",
     "mocap_landmarks",
+    "landmark_frames",
 ]
 
 #: The landmarks every map must provide (the humanoid model has the same names).
@@ -68,9 +72,12 @@ class SkeletonMap:
         Metres per BVH unit.
     axes : ndarray, shape (3, 3)
         Rows are the humanoid's x (forward), y (left) and z (up) directions in BVH coordinates,
-        so a BVH vector ``v`` is ``axes @ v`` in the humanoid's frame. A proper rotation.
-    frames : dict of str to str
-        ``{"pelvis": joint, "chest": joint}``: joints whose global rotation is the anatomical frame.
+        so a BVH vector ``v`` is ``axes @ v`` in the humanoid's frame. A proper rotation. Without
+        ``forward`` and ``left`` in the file, x and y are any completion of ``up`` (the facing then
+        comes from the landmarks).
+    frames : dict of str to str, or None
+        ``{"pelvis": joint, "chest": joint}``: joints whose global rotation is the anatomical frame;
+        None: the frames come from the landmarks (:func:`landmark_frames`).
     landmarks : dict of str to str
         Landmark name (all of :data:`LANDMARKS`) to BVH joint name.
     """
@@ -85,7 +92,7 @@ class SkeletonMap:
 
     def joints(self) -> set[str]:
         """Every BVH joint the map refers to."""
-        return set(self.landmarks.values()) | set(self.frames.values())
+        return set(self.landmarks.values()) | set((self.frames or {}).values())
 
     def missing_joints(self, clip: BvhClip) -> list[str]:
         """Joints the map needs that ``clip`` lacks (sorted)."""
@@ -108,20 +115,32 @@ def load_skeleton_map(path: str | os.PathLike) -> SkeletonMap:
     f.unknown({"schema_version", "name", "description", "unit_m", "forward", "left", "up", "frames", "landmarks"})
     if f.raw("schema_version", 1) != 1:
         raise f.error("schema_version", f"unsupported version {f.raw('schema_version')!r} (this code reads 1)")
-    rows = []
-    for key in ("forward", "left", "up"):
-        rows.append(_AXES[f.str(key, choices=tuple(_AXES))])
-    axes = np.array(rows, dtype=np.float64)
-    if not np.isclose(np.linalg.det(axes), 1.0):
-        raise f.error("up", "forward, left and up must form a right-handed frame (forward x left = up)")
-    frames_f = f.table_("frames")
-    frames_f.unknown(FRAMES)
-    frames = {k: frames_f.str(k) for k in FRAMES}
+    up = np.array(_AXES[f.str("up", choices=tuple(_AXES))], dtype=np.float64)
+    if f.has("forward") or f.has("left"):
+        forward = np.array(_AXES[f.str("forward", choices=tuple(_AXES))], dtype=np.float64)
+        left = np.array(_AXES[f.str("left", choices=tuple(_AXES))], dtype=np.float64)
+        axes = np.array([forward, left, up])
+        if not np.isclose(np.linalg.det(axes), 1.0):
+            raise f.error("up", "forward, left and up must form a right-handed frame (forward x left = up)")
+    else:
+        # Any right-handed completion of up: the facing comes from the landmarks.
+        forward = np.roll(np.abs(up), 1)
+        axes = np.array([forward, np.cross(up, forward), up])
+    if f.has("frames"):
+        frames_f = f.table_("frames")
+        frames_f.unknown(FRAMES)
+        frames = {k: frames_f.str(k) for k in FRAMES}
+    else:
+        frames = None
     lm = f.table_("landmarks")
     lm.unknown(LANDMARKS)
+    missing = [k for k in LANDMARKS if not lm.has(k)]
+    if missing:
+        raise lm.error(missing[0], f"missing; a map names a joint for every landmark ({', '.join(missing)} missing). "
+                                   f"The landmarks are: {', '.join(LANDMARKS)}")
     landmarks = {k: lm.str(k) for k in LANDMARKS}
     return SkeletonMap(
-        name=f.str("name"),
+        name=f.str("name", path.stem),
         description=f.str("description", ""),
         source=str(path),
         unit_m=f.number("unit_m", positive=True),
@@ -157,9 +176,12 @@ def detect_skeleton_map(clip: BvhClip, candidates=None) -> SkeletonMap:
         return fitting[0]
     if not fitting:
         detail = "; ".join(f"{m.name} lacks {', '.join(m.missing_joints(clip)[:6])}" for m in candidates)
+        joints = [n for n, end in zip(clip.joint_names, clip.is_end_site) if not end]
         raise ValueError(
-            f"{clip.source}: no skeleton map fits this skeleton ({detail}). Write a map file for it "
-            f"(see {SHIPPED_MAPS_DIR}) and pass it explicitly."
+            f"{clip.source}: no skeleton map fits this skeleton ({detail}). Its joints: {', '.join(joints)}. "
+            f"Write a map file for it: `unit_m` (metres per BVH unit), `up` (e.g. \"+y\") and a [landmarks] "
+            f"table naming the joint at each of {', '.join(LANDMARKS)}; see the maps in {SHIPPED_MAPS_DIR}. "
+            f"Pass it with --skeleton-map (or `skeleton_map` in a clip registry)."
         )
     raise ValueError(f"{clip.source}: several skeleton maps fit ({', '.join(m.name for m in fitting)}); pass one explicitly")
 
@@ -218,10 +240,55 @@ def mocap_landmarks(clip: BvhClip, skeleton_map: SkeletonMap, frames=None) -> Mo
         # A joint's rest frame is the BVH axes, which become the humanoid's axes: R_h = A R A^T.
         return A @ rotations[:, clip.joint_index(joint)] @ A.T
 
-    return MocapLandmarks(
-        names=LANDMARKS,
-        positions=pos,
-        pelvis_rotation=frame_of(skeleton_map.frames["pelvis"]),
-        chest_rotation=frame_of(skeleton_map.frames["chest"]),
-        fps=clip.fps,
-    )
+    names = LANDMARKS
+    if skeleton_map.frames is None:
+        pelvis, chest = landmark_frames(names, pos, source=clip.source)
+    else:
+        pelvis, chest = frame_of(skeleton_map.frames["pelvis"]), frame_of(skeleton_map.frames["chest"])
+    return MocapLandmarks(names=names, positions=pos, pelvis_rotation=pelvis, chest_rotation=chest, fps=clip.fps)
+
+
+def _frame_from_lines(left: np.ndarray, up: np.ndarray, what: str, source: str) -> np.ndarray:
+    """Right-handed frames (columns forward, left, up) from a left line and an upward line, (T, 3) each."""
+    y_norm = np.linalg.norm(left, axis=-1, keepdims=True)
+    if np.any(y_norm < 1e-9):
+        raise ValueError(f"{source}: the {what} frame needs two distinct joints across the body (coincident)")
+    y = left / y_norm
+    z = up - np.sum(up * y, axis=-1, keepdims=True) * y
+    z_norm = np.linalg.norm(z, axis=-1, keepdims=True)
+    if np.any(z_norm < 1e-9):
+        raise ValueError(f"{source}: the {what} frame's spine line is parallel to its left-right line")
+    z = z / z_norm
+    return np.stack([np.cross(y, z), y, z], axis=-1)
+
+
+def landmark_frames(names, positions: np.ndarray, source: str = "<landmarks>") -> tuple[np.ndarray, np.ndarray]:
+    """Pelvis and chest frames from landmark positions alone.
+
+    Pelvis: left along the hip line (right hip to left hip), up along the spine line (pelvis to
+    chest) made orthogonal to it. Chest: left along the shoulder line, up along the spine line
+    (waist to chest). Forward completes each frame (left x up). These are the anatomical frames of a
+    standing body whatever the rest frames of the skeleton's joints are.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Landmark names (all of :data:`LANDMARKS`).
+    positions : ndarray, shape (T, L, 3)
+        In the humanoid's axes (z up), metres.
+    source : str
+        For error messages.
+
+    Returns
+    -------
+    pelvis, chest : ndarray, shape (T, 3, 3)
+        Columns: forward, left, up of the body part.
+    """
+    at = {n: positions[:, i] for i, n in enumerate(names)}
+    pelvis = _frame_from_lines(at["left_hip"] - at["right_hip"], at["chest"] - at["pelvis"], "pelvis", source)
+    spine = at["chest"] - at["waist"]
+    # Conversions that put the lumbar joint at the root leave the waist on the pelvis: use the pelvis then.
+    short = np.linalg.norm(spine, axis=-1) < 1e-6
+    spine[short] = (at["chest"] - at["pelvis"])[short]
+    chest = _frame_from_lines(at["left_shoulder"] - at["right_shoulder"], spine, "chest", source)
+    return pelvis, chest
