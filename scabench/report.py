@@ -28,7 +28,8 @@ MANIFEST_KEYS = ("versions", "machine", "git", "sources", "seed", "seeds", "opti
 #: The code whose hash the manifest records (the git commit alone does not say what a dirty tree ran).
 SOURCE_PACKAGES = ("reference_impl", "scabench")
 #: The raw tables of a report folder.
-TABLES = ("accuracy.csv", "accuracy_summary.csv", "hunt.csv", "dance_metrics.csv", "performance.csv")
+TABLES = ("accuracy.csv", "accuracy_summary.csv", "hunt.csv", "dance_metrics.csv", "retarget_continuity.csv",
+          "performance.csv")
 #: Per table, the columns that are measured times (or ratios of times); everything else is
 #: reproducible byte for byte from the seed and the versions.
 TIMING_COLUMNS = {
@@ -36,6 +37,7 @@ TIMING_COLUMNS = {
     "accuracy_summary.csv": ("median_time_s", "iqr_time_s"),
     "hunt.csv": ("elapsed_s",),
     "dance_metrics.csv": ("runtime_s",),
+    "retarget_continuity.csv": (),
     "performance.csv": ("kernel_ns_per_pair", "paper_ns_per_pair", "coal_ns_per_pair", "coal_over_kernel"),
 }
 #: A folder holding any of these is a report (possibly an unfinished one) that ``force`` may replace.
@@ -212,7 +214,7 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
         _warn("no clip found: the report has no dance section (see its Skipped table)")
     warm_up_kernels()
     results = {}
-    for section in ("accuracy", "hunt", "dance", "perf"):
+    for section in ("accuracy", "hunt", "dance", "continuity", "perf"):
         results[section] = run_units(plan[section], out, resume=True, workers=1 if section == "perf" else workers,
                                      progress=progress, description=section, failures=failures)
     for failure in failures:
@@ -226,6 +228,9 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     dance = tables["dance"].sort_values(["clip", "collision_model", "variant"]).reset_index(drop=True) \
         if len(tables["dance"]) else tables["dance"]
     atomic_write_csv(out / "dance_metrics.csv", dance)
+    continuity = tables["continuity"].sort_values("clip").reset_index(drop=True) if len(tables["continuity"]) \
+        else tables["continuity"]
+    atomic_write_csv(out / "retarget_continuity.csv", continuity)
     atomic_write_csv(out / "performance.csv", tables["perf"])
     manifest = {
         "versions": _versions(),
@@ -249,6 +254,6 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
         _warn("the Python sources changed during the run; its units may mix two versions of the code")
     from .report_render import render_report
 
-    render_report(out, manifest, accuracy, summary, tables["hunt"], dance, tables["perf"], clips)
+    render_report(out, manifest, accuracy, summary, tables["hunt"], dance, tables["perf"], clips, continuity)
     atomic_write_json(out / "manifest.json", manifest)
     return out

@@ -177,7 +177,34 @@ def _performance_targets():
         "by more than 25% against `tests/benchmarks/baseline.json`.")
 
 
-def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, perf, clips) -> None:
+def _continuity_table(continuity, dance) -> pd.DataFrame | None:
+    """Per clip: the capture's speed, the retargeted motion's joint speed and tracking, and its jumps."""
+    import json
+
+    if continuity is None or not len(continuity):
+        return continuity
+    rows = []
+    none = dance[(dance["variant"] == "none") & (dance["collision_model"] == "exact")] if dance is not None and len(dance) \
+        else pd.DataFrame(columns=["clip"])
+    for _, c in continuity.iterrows():
+        jumps = json.loads(c["jumps"])
+        retarget = [j for j in jumps if j["cause"] == "retargeting"]
+        row = {"clip": c["clip"], "skeleton_map": c["skeleton_map"],
+               "max_mocap_speed_rad_s": c["max_mocap_speed_rad_s"], "mocap_fast_steps": c["mocap_fast_steps"],
+               "frames_at_speed_bound": c["frames_at_speed_bound"]}
+        match = none[none["clip"] == c["clip"]]
+        if len(match):
+            m = match.iloc[0]
+            row.update({"max_joint_speed_rad_s": m.get("max_joint_speed_rad_s", float("nan")),
+                        "wrist_error_rms_mm": 1e3 * m["wrist_error_rms_m"],
+                        "elbow_error_rms_mm": 1e3 * m.get("elbow_error_rms_m", float("nan"))})
+        row["jumps (frame joint deg)"] = "; ".join(f"{j['frame']} {j['joint']} {j['step_deg']:+.0f}" for j in retarget[:5]) \
+            + (f"; ... {len(retarget)} in all" if len(retarget) > 5 else "") if retarget else "none"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, perf, clips, continuity=None) -> None:
     """Write figures, report.md and report.html into ``out``."""
     from .data import CMU_CREDIT
     from .suite import PERF_REPEATS
@@ -187,7 +214,7 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
     acc = _accuracy_table(summary)
     dance_cols = ["clip", "collision_model", "variant", "frames", "max_penetration_m", "frames_in_collision",
                   "penetration_integral_m_s", "jerk_rms_rad_s3", "jerk_max_rad_s3", "max_joint_step_rad",
-                  "tracking_rms_rad", "wrist_error_rms_m", "runtime_s"]
+                  "tracking_rms_rad", "wrist_error_rms_m", "elbow_error_rms_m", "runtime_s"]
     dance_t = dance[[c for c in dance_cols if c in dance.columns]] if dance is not None and len(dance) else dance
     skipped = pd.DataFrame(manifest["skipped"] + [{"section": f["kind"], "what": f["key"], "why": f["error"]}
                                                   for f in manifest["unit_failures"]])
@@ -203,6 +230,13 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
                                       "resampled)." if clips else
                                       "Not run: no clip was found. The Skipped table says where the clips were "
                                       "looked for; see the README's data section."),
+        ("Retargeting continuity", _continuity_table(continuity, dance),
+         "The uncorrected (`none`) motion of each clip: the capture's fastest limb segment (rad/s, measured on "
+         "the segments, independent of any joint chart), steps where the capture itself moves faster than "
+         "30 rad/s, frames where the IK's 25 rad/s actuator bound held a joint back, the fastest joint, the "
+         "wrist and elbow tracking error, and every joint step faster than 30 rad/s where the capture is slower "
+         "(a jump the retargeting made; none is averaged into the metrics above without being listed here)."
+         if clips else None),
         ("Performance (same run)", perf, "Batch kernels (ns per pair) next to coal's per-call distance through "
                                          "the adapter, measured in one process, best of "
                                          f"{PERF_REPEATS} runs each, on random pairs of the accuracy suite's "
@@ -240,7 +274,7 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
                 body_html.append(f'<figure><img src="{to_data_uri(png)}" alt="{html.escape(caption)}">'
                                  f"<figcaption>{html.escape(caption)}</figcaption></figure>")
     md += ["", "Raw tables: `accuracy.csv`, `accuracy_summary.csv`, `hunt.csv`, `dance_metrics.csv`, "
-               "`performance.csv`, per-frame series under `dance/`; provenance in `manifest.json`.", "",
+               "`retarget_continuity.csv`, `performance.csv`, per-frame series under `dance/`; provenance in `manifest.json`.", "",
            CMU_CREDIT, ""]
     atomic_write_text(out / "report.md", "\n".join(md))
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"

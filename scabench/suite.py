@@ -165,7 +165,7 @@ def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list)
     from .accuracy import accuracy_units
     from .backends import BackendUnavailable, get_backend
     from .dance import VARIANTS
-    from .dance_run import clip_label, dance_unit
+    from .dance_run import clip_label, continuity_unit, dance_unit
     from .units import Unit
 
     backends = []
@@ -175,7 +175,7 @@ def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list)
             backends.append(name)
         except BackendUnavailable as exc:
             skipped.append({"section": "accuracy", "what": name, "why": exc.reason})
-    plan = {"accuracy": [], "hunt": [], "dance": [], "perf": []}
+    plan = {"accuracy": [], "hunt": [], "dance": [], "continuity": [], "perf": []}
     for fam in families:
         n = fam.per_category if options.per_category is None else options.per_category
         plan["accuracy"] += accuracy_units([fam], backends, n, None)
@@ -197,5 +197,6 @@ def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list)
                 plan["dance"].append(Unit("dance", f"{label}__{model}__{v}", dance_unit, {
                     "clip": clip, "collision_model": model, "variant": v,
                     "series_path": str(out / "dance" / label / model / f"series_{v.replace('+', '_')}.csv.gz")}))
+    plan["continuity"] = [Unit("continuity", clip_label(clip), continuity_unit, {"clip": clip}) for clip in clips]
     plan["perf"].append(Unit("perf", "kernels", perf_unit, {"pairs": options.perf_pairs, "seed": options.seed}))
     return plan

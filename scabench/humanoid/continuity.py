@@ -124,7 +124,7 @@ def joint_jumps(q: np.ndarray, fps: float, dof_names, mocap: np.ndarray | None =
     fast = np.abs(steps) * fps > bar
     mocap_max = np.zeros(len(steps)) if mocap is None else np.asarray(mocap, dtype=np.float64).reshape(len(steps), -1).max(axis=1)
     out = []
-    for k, j in zip(*np.nonzero(fast)):
+    for k, j in zip(*np.nonzero(fast), strict=True):
         out.append(JointJump(int(k + 1), str(dof_names[j]), float(steps[k, j]), float(abs(steps[k, j]) * fps),
                              float(mocap_max[k]), "mocap" if mocap_max[k] > bar else "retargeting"))
     return out

@@ -582,7 +582,7 @@ def _preferred_solution(solutions, lower, upper):
     tracked motion can continue on without running into a limit.
     """
     norms = np.array([np.sqrt(2.0 * s.cost) for s in solutions])
-    tied = [s for s, n in zip(solutions, norms) if n <= norms.min() + _EQUAL_FIT_M]
+    tied = [s for s, n in zip(solutions, norms, strict=True) if n <= norms.min() + _EQUAL_FIT_M]
     span = upper - lower
     with np.errstate(divide="ignore"):
         crowding = [float(np.sum(span**2 / (4.0 * (upper - s.x) * (s.x - lower)))) for s in tied]

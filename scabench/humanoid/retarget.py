@@ -25,7 +25,9 @@ the arm targets; pass 2 tracks everything with all joints.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -312,7 +314,8 @@ def retarget_clip(
     Parameters
     ----------
     name_or_path : str or path-like
-        E.g. ``"cmu_94_01_indian_dance"`` or ``"my_clip.bvh"``.
+        E.g. ``"cmu_94_01_indian_dance"``, ``"my_clip.bvh"``, or a landmark file (``.csv`` or ``.npz``,
+        :func:`scabench.mocap.load_landmarks`).
     model : Humanoid, optional
         Default :func:`scabench.humanoid.load_humanoid` of ``cases/humanoid.toml``.
     options : RetargetOptions, optional
@@ -325,9 +328,16 @@ def retarget_clip(
     import os
 
     from ..data import load_clip, load_clip_registry
+    from ..mocap.landmark_file import LANDMARK_SUFFIXES, load_landmarks
     from .model import load_humanoid
 
     model = model or load_humanoid()
+    if os.fspath(name_or_path).lower().endswith(LANDMARK_SUFFIXES):
+        if not os.path.isfile(name_or_path):
+            raise ValueError(f"{os.fspath(name_or_path)}: no such landmark file")
+        landmarks = load_landmarks(name_or_path)
+        return dataclasses.replace(retarget(landmarks, model, None, options), clip_name=Path(name_or_path).stem,
+                                   skeleton_map="<landmark file>")
     registry = load_clip_registry()
     clip = load_clip(name_or_path, registry=registry)
     entry = registry.get(os.fspath(name_or_path))
@@ -344,8 +354,6 @@ def registered_skeleton_map(name_or_path: str, base=None) -> SkeletonMap:
 
     A relative path is taken from ``base`` (default: the folder of the shipped clip registry).
     """
-    from pathlib import Path
-
     from ..data import CLIPS_REGISTRY
     from ..mocap.skeleton_map import load_skeleton_map, shipped_skeleton_maps
 

@@ -176,7 +176,7 @@ def detect_skeleton_map(clip: BvhClip, candidates=None) -> SkeletonMap:
         return fitting[0]
     if not fitting:
         detail = "; ".join(f"{m.name} lacks {', '.join(m.missing_joints(clip)[:6])}" for m in candidates)
-        joints = [n for n, end in zip(clip.joint_names, clip.is_end_site) if not end]
+        joints = [n for n, end in zip(clip.joint_names, clip.is_end_site, strict=True) if not end]
         raise ValueError(
             f"{clip.source}: no skeleton map fits this skeleton ({detail}). Its joints: {', '.join(joints)}. "
             f"Write a map file for it: `unit_m` (metres per BVH unit), `up` (e.g. \"+y\") and a [landmarks] "

@@ -36,7 +36,7 @@ def _sweep(model, directions, frames_per_leg=120):
     (unit vectors in the base frame, great-circle legs) with the elbow bent 30 deg."""
     zero = forward_kinematics(model, model.zero_posture()).landmarks[model.landmark_indices(LANDMARKS)]
     path = []
-    for a, b in zip(directions[:-1], directions[1:]):
+    for a, b in zip(directions[:-1], directions[1:], strict=False):
         a, b = np.asarray(a, float), np.asarray(b, float)
         omega = np.arccos(np.clip(a @ b, -1, 1))
         for s in np.linspace(0, 1, frames_per_leg, endpoint=False):
@@ -196,6 +196,51 @@ def test_dance_cli_takes_a_skeleton_map(model, shipped_clip, tmp_path, capsys):
     assert data["fps"] == 120.0
 
 
+def _landmark_file(tmp_path, clip, smap, suffix):
+    """The clip's landmarks in BVH units and axes (Y up), written as a landmark file."""
+    from scabench.mocap import mocap_landmarks
+
+    lm = mocap_landmarks(clip, smap)
+    positions = np.einsum("ji,tlj->tli", smap.axes, lm.positions) / smap.unit_m
+    path = tmp_path / f"markers{suffix}"
+    if suffix == ".npz":
+        np.savez(path, positions=positions, names=np.array(LANDMARKS), fps=clip.fps, unit_m=smap.unit_m, up="+y")
+    else:
+        header = "frame," + ",".join(f"{n}.{a}" for n in LANDMARKS for a in "xyz")
+        rows = [f"{t}," + ",".join(repr(float(v)) for v in positions[t].ravel()) for t in range(len(positions))]
+        path.write_text(f"# fps = {clip.fps!r}\n# unit_m = {smap.unit_m!r}\n# up = +y\n{header}\n" + "\n".join(rows) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".csv"])
+def test_landmark_files_replay_without_a_bvh(model, shipped_clip, tmp_path, suffix):
+    clip = _excerpt(shipped_clip, frames=slice(0, 120))
+    smap = load_skeleton_map(_landmark_only_map(tmp_path, "cmu_3dsmax"))
+    path = _landmark_file(tmp_path, clip, shipped_skeleton_maps()["cmu_3dsmax"], suffix)
+    from_file = retarget_clip(path, model=model)
+    from_bvh = retarget(clip, model, smap)
+    assert from_file.clip_name == "markers" and from_file.fps == clip.fps
+    np.testing.assert_allclose(from_file.q, from_bvh.q, atol=1e-6)
+
+
+def test_landmark_file_errors_name_the_file_and_line(tmp_path, shipped_clip):
+    from scabench.mocap import load_landmarks
+
+    clip = _excerpt(shipped_clip, frames=slice(0, 5))
+    path = _landmark_file(tmp_path, clip, shipped_skeleton_maps()["cmu_3dsmax"], ".csv")
+    lines = path.read_text().splitlines()
+    lines[5] = lines[5].replace(",", ",oops,", 1)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=r"markers\.csv:6: expected"):
+        load_landmarks(path)
+    path.write_text("# fps = 120\nframe,pelvis.x,pelvis.y,pelvis.z\n0,1,2,3\n")
+    with pytest.raises(ValueError, match="unit_m"):
+        load_landmarks(path)
+    path.write_text("# fps = 120\n# unit_m = 1\nframe,pelvis.x,pelvis.y,pelvis.z\n0,1,2,3\n")
+    with pytest.raises(ValueError, match="missing landmarks waist"):
+        load_landmarks(path)
+
+
 @pytest.mark.parametrize("clip", SHIPPED)
 def test_every_shipped_clip_is_continuous_and_tracked(model, shipped_clip, clip):
     shipped_clip(clip)  # skips when the clip is not available locally
@@ -254,3 +299,13 @@ def test_a_skeleton_no_map_fits_lists_its_joints_and_how_to_write_one(tmp_path):
     message = str(info.value)
     assert "Its joints:" in message and clip.joint_names[0] in message
     assert "unit_m" in message and "[landmarks]" in message and "--skeleton-map" in message
+
+
+def test_a_registry_names_a_map_by_shipped_name_or_by_path(tmp_path):
+    from scabench.humanoid.retarget import registered_skeleton_map
+
+    assert registered_skeleton_map("cmu_3dsmax").name == "cmu_3dsmax"
+    path = _landmark_only_map(tmp_path, "cmu_motionbuilder")
+    assert registered_skeleton_map(path.name, base=tmp_path).frames is None
+    with pytest.raises(ValueError, match="neither a shipped map"):
+        registered_skeleton_map("no_such_map")
