@@ -72,11 +72,12 @@ def avoidance_angle(distance_m, d_s, theta_col):
     return theta_col * (np.abs(np.asarray(distance_m) * _CM) + 1.0) / d_s
 
 
-def joining_angle(distance_m, theta_col, threshold_m=PAPER_THRESHOLD_M, factor=PAPER_FACTOR):
+def joining_angle(distance_m, theta_col, threshold_m=PAPER_THRESHOLD_M, factor=PAPER_FACTOR, two_sided=False):
     """Eq (16): ``theta_col * (f - |d|)`` for 0 < d < d_t (d in cm), zero elsewhere.
 
     As written it jumps by ``theta_col * (f - d_t)`` at ``d = d_t`` (0.5 theta_col with the paper's
-    values); :func:`blended_joining_angle` is our continuous alternative.
+    values); :func:`blended_joining_angle` is our continuous alternative. With ``two_sided`` the
+    band is |d| < d_t, penetration included (the reading suggested by the |d| of eq 16).
 
     Parameters
     ----------
@@ -87,6 +88,8 @@ def joining_angle(distance_m, theta_col, threshold_m=PAPER_THRESHOLD_M, factor=P
         d_t in metres.
     factor : float
         f (in centimetres, as the paper uses it).
+    two_sided : bool
+        Band |d| < d_t instead of 0 < d < d_t.
 
     Returns
     -------
@@ -94,7 +97,7 @@ def joining_angle(distance_m, theta_col, threshold_m=PAPER_THRESHOLD_M, factor=P
         Non-negative correction, applied away from the collision.
     """
     d = np.asarray(distance_m, float)
-    active = (d > 0.0) & (d < threshold_m)
+    active = (np.abs(d) < threshold_m) if two_sided else ((d > 0.0) & (d < threshold_m))
     return np.where(active, theta_col * (factor - np.abs(d) * _CM), 0.0)
 
 

@@ -255,15 +255,17 @@ def _cmd_properties(args) -> int:
 
 
 def _add_dance(sub):
-    from .dance import VARIANTS
+    from .dance import READINGS, VARIANTS
 
+    readings = "; ".join(f"{r.name}: {r.rests_on}" for r in READINGS.values())
     p = sub.add_parser(
         "dance",
         help="replay a mocap clip on the humanoid with and without the paper's avoidance",
         description="Retarget a clip onto the Table II humanoid, correct every frame with each variant "
         f"({', '.join(VARIANTS)}), and write per-frame time series (joint angles, exact pair distances) and "
-        "metrics.json (penetration, jerk, tracking) under OUT/<clip>/<model>/. The CMU credit is kept in "
-        "every output.",
+        "metrics.json (penetration, jerk, discontinuities, tracking; per scope: arms_torso, the paper's, and "
+        "whole_body) under OUT/<clip>/<model>/. The CMU credit is kept in every output. The variants are "
+        f"readings of the paper: {readings}.",
     )
     p.add_argument("--clip", required=True, help="shipped clip name (e.g. cmu_94_01_indian_dance) or a BVH path")
     p.add_argument("--skeleton-map", metavar="MAP.toml",

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import os
 import time
 from pathlib import Path
 
@@ -9,9 +12,12 @@ import numpy as np
 import pandas as pd
 
 from .atomic import atomic_write_json, atomic_write_text
-from .dance import VARIANTS, DanceConfig, correct_trajectory, dance_metrics
+from .dance import SCOPES, VARIANTS, DanceConfig, correct_trajectory, dance_metrics
 
-__all__ = ["dance_unit", "run_dance", "METRIC_KEYS", "clip_label"]
+__all__ = ["dance_unit", "run_dance", "METRIC_KEYS", "clip_label", "continuity_unit", "THETA_SWEEP_DEG"]
+
+#: The theta_col values (degrees) of the report's sensitivity sweep; the paper gives none.
+THETA_SWEEP_DEG = (0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
 
 METRIC_KEYS = (
     "max_penetration_m",
@@ -24,8 +30,16 @@ METRIC_KEYS = (
     "wrist_error_rms_m",
     "elbow_error_rms_m",
     "max_joint_speed_rad_s",
+    "jerk_rms_filtered_rad_s3",
+    "correction_jerk_rms_rad_s3",
+    "correction_jerk_rms_filtered_rad_s3",
+    "correction_events",
+    "entry_jump_max_deg",
+    "exit_jump_max_deg",
+    "correction_steps_over_1deg",
     "runtime_s",
 )
+_INTEGER_METRICS = ("frames_in_collision", "correction_events", "correction_steps_over_1deg")
 
 
 def clip_label(clip: str) -> str:
@@ -33,13 +47,28 @@ def clip_label(clip: str) -> str:
     return Path(clip).stem if clip.endswith(".bvh") else clip
 
 
-def _retarget(clip: str, skeleton_map: str | None = None):
+def _file_stamp(path) -> tuple:
+    try:
+        st = os.stat(path)
+    except (OSError, TypeError):
+        return ()
+    return (st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=4)
+def _retarget_cached(clip: str, skeleton_map: str | None, stamps: tuple):
     from .humanoid import load_humanoid, retarget_clip
     from .mocap.skeleton_map import load_skeleton_map
 
     model = load_humanoid()
     smap = load_skeleton_map(skeleton_map) if skeleton_map else None
     return model, retarget_clip(clip, model=model, skeleton_map=smap)
+
+
+def _retarget(clip: str, skeleton_map: str | None = None):
+    """The model and the retargeted clip; kept for the next unit of the same process (the sweep runs
+    many units on one clip), keyed by the clip and map files' size and modification time."""
+    return _retarget_cached(clip, skeleton_map, (_file_stamp(clip), _file_stamp(skeleton_map)))
 
 
 def _arm_targets(r, joint: str) -> np.ndarray:
@@ -72,56 +101,79 @@ def continuity_unit(clip: str, skeleton_map: str | None = None) -> pd.DataFrame:
     }])
 
 
-def _series(model, q, distances, variant: str) -> pd.DataFrame:
+def _write_series(path: Path, model, q, distances, rows, variant: str) -> None:
+    import gzip
+
+    from .atomic import atomic_write_bytes
+
     cols = {f"q:{name}": q[:, i] for i, name in enumerate(model.dof_names)}
-    cols.update({f"d:{a}|{b}": distances[:, j] for j, (a, b) in enumerate(model.pair_names)})
+    names = model.pair_names
+    cols.update({f"d:{names[r][0]}|{names[r][1]}": distances[:, j] for j, r in enumerate(rows)})
     frame = pd.DataFrame(cols)
     frame.insert(0, "variant", variant)
     frame.insert(0, "frame", np.arange(len(q)))
-    return frame
+    data = frame.to_csv(index=False, float_format="%.7g", lineterminator="\n").encode()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, gzip.compress(data, mtime=0))
 
 
-def dance_unit(clip: str, collision_model: str, variant: str, series_path: str | None = None,
-               config: dict | None = None, skeleton_map: str | None = None) -> pd.DataFrame:
-    """One (clip, collision model, variant): a one-row metrics table; optionally the time series.
+def series_name(variant: str, scope: str) -> str:
+    """File name of a variant's per-frame series in one scope."""
+    return f"series_{variant.replace('+', '_')}__{scope}.csv.gz"
+
+
+def dance_unit(clip: str, collision_model: str, variant: str, series_dir: str | None = None,
+               config: dict | None = None, skeleton_map: str | None = None, scopes=SCOPES,
+               thetas_deg=None, series_scopes=None) -> pd.DataFrame:
+    """One (clip, collision model, variant): a metrics row per scope and theta_col; optionally the series.
 
     Parameters
     ----------
     clip : str
-        Shipped clip name or BVH path.
+        Shipped clip name, BVH path or landmark file.
     collision_model : str
         ``"exact"`` or ``"paper"``.
     variant : str
         One of :data:`scabench.dance.VARIANTS`.
-    series_path : str, optional
-        Where to write the per-frame CSV (gzip): joint angles and exact pair distances.
+    series_dir : str, optional
+        Where to write the per-frame CSVs (gzip, :func:`series_name`): joint angles and the scope's exact
+        pair distances, at ``config``'s theta_col.
     config : dict, optional
         :class:`DanceConfig` fields.
     skeleton_map : str, optional
         Path of a skeleton-map TOML file (default: the clip's registered map, or detected).
+    scopes : sequence of str
+        Of :data:`scabench.dance.SCOPES`.
+    thetas_deg : sequence of float, optional
+        theta_col values to run (default: ``config``'s).
+    series_scopes : sequence of str, optional
+        Scopes whose series are written (default: all of ``scopes``).
     """
     cfg = DanceConfig(**(config or {}))
+    base_theta = float(np.degrees(cfg.theta_col))
+    thetas = [base_theta] if thetas_deg is None else [float(t) for t in thetas_deg]
     model, r = _retarget(clip, skeleton_map)
-    t0 = time.perf_counter()
-    q = correct_trajectory(model, r.q, variant, collision_model, cfg)
-    runtime = time.perf_counter() - t0
-    metrics, distances = dance_metrics(model, q, r.q, r.fps, _arm_targets(r, "wrist"),
-                                       elbow_targets=_arm_targets(r, "elbow"))
-    if series_path:
-        path = Path(series_path)
-        frame = _series(model, q, distances, variant)
-        import gzip
+    rows = []
+    for scope in scopes:
+        for theta in thetas:
+            run_cfg = dataclasses.replace(cfg, theta_col=float(np.radians(theta)))
+            t0 = time.perf_counter()
+            q = correct_trajectory(model, r.q, variant, collision_model, run_cfg, scope=scope)
+            runtime = time.perf_counter() - t0
+            metrics, distances = dance_metrics(model, q, r.q, r.fps, _arm_targets(r, "wrist"),
+                                               elbow_targets=_arm_targets(r, "elbow"), scope=scope)
+            if series_dir and np.isclose(theta, base_theta) and (series_scopes is None or scope in series_scopes):
+                from .dance import scope_rows
 
-        data = frame.to_csv(index=False, float_format="%.7g", lineterminator="\n").encode()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        from .atomic import atomic_write_bytes
-
-        atomic_write_bytes(path, gzip.compress(data, mtime=0))
-    row = {"clip": clip_label(clip), "collision_model": collision_model, "variant": variant,
-           "frames": len(q), "fps": r.fps, "resampled": False, "model_hash": model.content_hash}
-    row.update(metrics)
-    row["runtime_s"] = runtime
-    return pd.DataFrame([row])
+                _write_series(Path(series_dir) / series_name(variant, scope), model, q, distances,
+                              scope_rows(model, scope), variant)
+            row = {"clip": clip_label(clip), "collision_model": collision_model, "variant": variant, "scope": scope,
+                   "theta_col_deg": theta, "frames": len(q), "fps": r.fps, "resampled": False,
+                   "model_hash": model.content_hash}
+            row.update(metrics)
+            row["runtime_s"] = runtime
+            rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_dir: str | Path = "reports/dance",
@@ -147,15 +199,22 @@ def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_
     label = clip_label(clip)
     out = Path(out_dir) / label / collision_model
     units = [Unit("dance", f"{label}__{collision_model}__{v}", dance_unit,
-                  {"clip": clip, "collision_model": collision_model, "variant": v,
-                   "series_path": str(out / f"series_{v.replace('+', '_')}.csv.gz"), "config": config.as_dict(),
-                   "skeleton_map": skeleton_map})
+                  {"clip": clip, "collision_model": collision_model, "variant": v, "series_dir": str(out),
+                   "config": config.as_dict(), "skeleton_map": skeleton_map})
              for v in variants]
     units.append(Unit("dance", f"{label}__continuity", continuity_unit, {"clip": clip, "skeleton_map": skeleton_map}))
     frames = run_units(units, out, workers=1, progress=progress, description=f"dance {label}")
     continuity = frames.pop(units[-1].key)
     table = pd.concat(frames.values(), ignore_index=True)
     first = table.iloc[0]
+
+    def record(row) -> dict:
+        return {k: (int(row[k]) if k in _INTEGER_METRICS else float(row[k])) for k in METRIC_KEYS}
+
+    variants_out = {}
+    for name, g in table.groupby("variant", sort=False):
+        by_scope = {row["scope"]: record(row) for _, row in g.iterrows()}
+        variants_out[name] = {**by_scope.get("whole_body", {}), **by_scope}
     metrics = {
         "clip": label,
         "frames": int(first["frames"]),
@@ -165,8 +224,9 @@ def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_
         "model_hash": first["model_hash"],
         "config": config.as_dict(),
         "credit": CMU_CREDIT,
-        "variants": {row["variant"]: {k: (int(row[k]) if k == "frames_in_collision" else float(row[k]))
-                                      for k in METRIC_KEYS} for _, row in table.iterrows()},
+        "scopes": {"arms_torso": "the paper's case study: arm segments against the torso's volumes, waist and arm "
+                                 "joints", "whole_body": "every pair of the model, legs included (beyond the paper)"},
+        "variants": variants_out,
         "continuity": _continuity_record(continuity.iloc[0]),
     }
     atomic_write_json(out / "metrics.json", metrics)
@@ -186,9 +246,11 @@ def _continuity_record(row) -> dict:
 def _markdown(metrics: dict) -> str:
     keys = METRIC_KEYS
     lines = [f"# {metrics['clip']} ({metrics['collision_model']} model), {metrics['frames']} frames at "
-             f"{metrics['fps']:g} fps", "", "| variant | " + " | ".join(keys) + " |",
+             f"{metrics['fps']:g} fps", "", "| variant (scope) | " + " | ".join(keys) + " |",
              "|---|" + "---|" * len(keys)]
     for name, row in metrics["variants"].items():
-        lines.append(f"| {name} | " + " | ".join(f"{row[k]:.4g}" for k in keys) + " |")
+        for scope in SCOPES:
+            if scope in row:
+                lines.append(f"| {name} ({scope}) | " + " | ".join(f"{row[scope][k]:.4g}" for k in keys) + " |")
     lines += ["", metrics["credit"], ""]
     return "\n".join(lines)

@@ -28,6 +28,7 @@ __all__ = [
     "posture_pair_figure",
     "distance_over_time_figure",
     "joint_angles_figure",
+    "theta_sweep_figure",
     "error_distribution_figure",
     "time_per_query_figure",
     "to_data_uri",
@@ -43,7 +44,12 @@ _FIXED = {
     "no avoidance": "#7f7f7f",
     "avoid": "#d62728",
     "avoid+join": "#1f77b4",
-    "ours": "#2ca02c",
+    "avoid+join_each_dof": "#17becf",
+    "avoid+join_band": "#9467bd",
+    "accumulate": "#ff7f0e",
+    "accumulate+join": "#8c564b",
+    "iterate+smooth_join": "#2ca02c",
+    "none": "#7f7f7f",
     # built-in backends
     "reference": "#000000",
     "paper": "#2ca02c",
@@ -361,6 +367,46 @@ def joint_angles_figure(t, angles: dict, names: list, title: str = "") -> bytes:
     axes[-1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title)
+    return _png(fig)
+
+
+def theta_sweep_figure(rows) -> bytes:
+    """Frames in collision and correction steps over 1 deg/frame against theta_col, per reading.
+
+    Parameters
+    ----------
+    rows : DataFrame
+        Dance metrics with columns variant, collision_model, theta_col_deg, frames_in_collision,
+        correction_steps_over_1deg (summed over the clips here); one panel column per collision model.
+    """
+    if rows is None or not len(rows):
+        return _empty_figure("theta_col sweep")
+    models = sorted(rows["collision_model"].unique())
+    fig = _new_figure(figsize=(FIGSIZE[0], 6.0))
+    axes = fig.subplots(2, len(models), sharex=True, squeeze=False)
+    metrics = (("frames_in_collision", "frames in collision"), ("correction_steps_over_1deg", "correction steps\n> 1 deg/frame"))
+    for c, model in enumerate(models):
+        g = rows[rows["collision_model"] == model]
+        for r, (col, label) in enumerate(metrics):
+            ax = axes[r, c]
+            for variant, v in g.groupby("variant", sort=False):
+                if variant == "none" and col != "frames_in_collision":
+                    continue
+                per_theta = v.groupby("theta_col_deg")[col].sum()
+                if variant == "none" or len(per_theta) == 1:
+                    ax.axhline(float(per_theta.iloc[0]), color=color_for(variant), ls=":", lw=1.0, label=variant)
+                    continue
+                ax.plot(per_theta.index, per_theta.to_numpy(), marker="o", ms=3, lw=1.2, color=color_for(variant),
+                        label=variant)
+            ax.set_ylabel(label, fontsize=8)
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=8)
+            if r == 0:
+                ax.set_title(f"{model} collision model", fontsize=9)
+            if r == 1:
+                ax.set_xlabel("theta_col [deg]")
+    axes[0, -1].legend(fontsize=7, loc="upper right")
+    fig.suptitle("theta_col sensitivity, arms-torso scope, all clips")
     return _png(fig)
 
 

@@ -225,7 +225,8 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     atomic_write_csv(out / "accuracy.csv", accuracy)
     atomic_write_csv(out / "accuracy_summary.csv", summary)
     atomic_write_csv(out / "hunt.csv", tables["hunt"])
-    dance = tables["dance"].sort_values(["clip", "collision_model", "variant"]).reset_index(drop=True) \
+    dance = tables["dance"].sort_values(["clip", "collision_model", "variant", "scope", "theta_col_deg"]) \
+        .reset_index(drop=True) \
         if len(tables["dance"]) else tables["dance"]
     atomic_write_csv(out / "dance_metrics.csv", dance)
     continuity = tables["continuity"].sort_values("clip").reset_index(drop=True) if len(tables["continuity"]) \

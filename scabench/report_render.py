@@ -45,64 +45,13 @@ def _accuracy_table(summary: pd.DataFrame) -> pd.DataFrame:
     return t
 
 
-def _series(out: Path, clip: str, model: str, variant: str) -> pd.DataFrame | None:
-    path = out / "dance" / clip / model / f"series_{variant.replace('+', '_')}.csv.gz"
+def _series(out: Path, clip: str, model: str, variant: str, scope: str = "arms_torso") -> pd.DataFrame | None:
+    from .dance_run import series_name
+
+    path = out / "dance" / clip / model / series_name(variant, scope)
     if not path.exists():
         return None
     return pd.read_csv(io.BytesIO(gzip.decompress(path.read_bytes())))
-
-
-def _correction_steps_deg(out: Path, clip: str, model: str, variants) -> dict[str, float]:
-    """Largest per-frame step of each variant's correction ``q_variant - q_none`` (deg/frame), NaN where
-    the series are missing. The joint steps of the motion itself come from the clip; a discontinuity the
-    avoidance adds is a step of the correction."""
-    base = _series(out, clip, model, "none")
-    steps = {}
-    for variant in variants:
-        ours = _series(out, clip, model, variant)
-        if ours is None or base is None:
-            steps[variant] = float("nan")
-            continue
-        cols = [c for c in ours.columns if c.startswith("q:")]
-        correction = ours[cols].to_numpy() - base[cols].to_numpy()
-        steps[variant] = float(np.rad2deg(np.abs(np.diff(correction, axis=0)).max())) if len(correction) > 1 else 0.0
-    return steps
-
-
-def _claims(out: Path, summary, dance, accuracy) -> pd.DataFrame:
-    rows = []
-    if dance is not None and len(dance):
-        paper = dance[(dance["collision_model"] == "paper") & dance["variant"].isin(["avoid", "avoid+join"])]
-        for _, r in paper.iterrows():
-            rows.append({"claim": f"collision-free for the entire dance ({r['clip']}, paper model, {r['variant']})",
-                         "measured": f"{int(r['frames_in_collision'])} of {int(r['frames'])} frames in collision, "
-                                     f"max penetration {r['max_penetration_m'] * 100:.2f} cm",
-                         "holds": "yes" if r["frames_in_collision"] == 0 else "no"})
-        for (clip, model), g in dance.groupby(["clip", "collision_model"]):
-            g = g.set_index("variant")
-            if {"avoid", "avoid+join"} <= set(g.index):
-                a, j = g.loc["avoid"], g.loc["avoid+join"]
-                steps = _correction_steps_deg(out, clip, model, ("avoid", "avoid+join"))
-                step_a, step_j = steps["avoid"], steps["avoid+join"]
-                if step_a == 0.0 and step_j == 0.0:
-                    holds = "no correction needed"
-                else:
-                    holds = "yes" if (step_j < step_a and j["jerk_rms_rad_s3"] < a["jerk_rms_rad_s3"]) else "no"
-                rows.append({"claim": f"the joining function removes the discontinuities ({clip}, {model} model)",
-                             "measured": f"largest step of the correction {step_a:.2f} -> {step_j:.2f} deg/frame; "
-                                         f"jerk rms {a['jerk_rms_rad_s3']:.3g} -> {j['jerk_rms_rad_s3']:.3g} rad/s^3",
-                             "holds": holds})
-    if accuracy is not None and len(accuracy):
-        p = accuracy[(accuracy.backend == "paper") & (accuracy.status == "ok")
-                     & (accuracy.pair == "capsule-elliptical_capsule")]
-        sep = p[p.reference_distance > 0]
-        if len(sep):
-            rows.append({"claim": "the paper's elliptical-capsule distance (arm vs torso), separated pairs",
-                         "measured": f"max |error| {sep.abs_error.max() * 1000:.2f} mm, median error "
-                                     f"{sep.error.median() * 1000:+.3f} mm, over-estimates in "
-                                     f"{(sep.error > 1e-9).mean() * 100:.0f}% of {len(sep)} pairs",
-                         "holds": "exact" if sep.abs_error.max() < 1e-9 else "approximate"})
-    return pd.DataFrame(rows)
 
 
 def _figures(out: Path, accuracy, dance, clips) -> dict[str, tuple[str, bytes]]:
@@ -117,37 +66,8 @@ def _figures(out: Path, accuracy, dance, clips) -> dict[str, tuple[str, bytes]]:
     made = {}
     made["fig1_humanoid"] = ("Fig. 1: the Table II humanoid and its collision volumes (zero posture).",
                              fig.humanoid_figure(model, np.zeros(model.n_dof)))
-    clip = MAIN_CLIP if MAIN_CLIP in clips else (clips[0] if clips else None)
-    if clip is not None:
-        series = {v: _series(out, clip, "exact", v) for v in ("none", "avoid", "avoid+join", "ours")}
-        series = {k: v for k, v in series.items() if v is not None}
-        if series:
-            any_s = next(iter(series.values()))
-            fps = float(dance.loc[dance["clip"] == clip, "fps"].iloc[0]) if dance is not None and len(dance) else 120.0
-            t = any_s.frame.to_numpy() / fps
-            arm_torso = [c for c in any_s.columns if c.startswith("d:") and "left_" in c and "torso" in c]
-            made["fig3_arm_torso"] = (
-                f"Fig. 3: minimum left arm-torso distance over {clip} (exact model), without and with avoidance.",
-                fig.distance_over_time_figure(t, {k: 100 * v[arm_torso].min(axis=1).to_numpy() for k, v in series.items()},
-                                              band=2.0, title=f"left arm vs torso, {clip} (cm)"))
-            if "none" in series and "avoid" in series:
-                d0 = series["none"][[c for c in any_s.columns if c.startswith("d:")]].min(axis=1).to_numpy()
-                k = int(np.argmin(d0))
-                qcols = [c for c in any_s.columns if c.startswith("q:")]
-                made["fig4_postures"] = (
-                    f"Fig. 4: posture at the deepest collision (frame {k}), without (a) and with (b) avoidance.",
-                    fig.posture_pair_figure(model, series["none"][qcols].to_numpy()[k],
-                                            series["avoid"][qcols].to_numpy()[k], f"{clip}, frame {k}"))
-            names = ["q:left_shoulder_abduction", "q:left_shoulder_rotation"]
-            for key, variants, caption in (
-                ("fig5_no_joining", ("none", "avoid"), "Fig. 5: left arm joint angles without the joining function."),
-                ("fig6_joining", ("none", "avoid+join", "ours"), "Fig. 6: left arm joint angles with the joining "
-                                                                  "function (paper) and our continuous blend."),
-            ):
-                angles = {v: np.rad2deg(series[v][names].to_numpy()) for v in variants if v in series}
-                if angles:
-                    made[key] = (caption, fig.joint_angles_figure(t, angles, [n[2:] for n in names],
-                                                                   title=clip))
+    if clips:
+        made.update(_dance_figures(out, model, dance, clips))
     if accuracy is not None and len(accuracy):
         made["errors"] = ("|error| against the exact reference per backend and pair type (log10 m).",
                           fig.error_distribution_figure(accuracy))
@@ -155,6 +75,98 @@ def _figures(out: Path, accuracy, dance, clips) -> dict[str, tuple[str, bytes]]:
                           fig.time_per_query_figure(accuracy))
     for name, (_, png) in made.items():
         atomic_write_bytes(out / "figures" / f"{name}.png", png)
+    return made
+
+
+def _busiest_arm(out: Path, clips, dance):
+    """(clip, side, series) where the paper's avoidance (``avoid``, exact model, the paper's scope)
+    corrects an arm in the most frames; the main clip when nothing is corrected anywhere."""
+    best = None
+    for clip in clips:
+        none, avoid = _series(out, clip, "exact", "none"), _series(out, clip, "exact", "avoid")
+        if none is None or avoid is None:
+            continue
+        for side in ("left", "right"):
+            cols = [c for c in none.columns if c.startswith(f"q:{side}_shoulder") or c == f"q:{side}_elbow"]
+            frames = int((np.abs(avoid[cols].to_numpy() - none[cols].to_numpy()).max(axis=1) > 1e-12).sum())
+            if best is None or frames > best[0]:
+                best = (frames, clip, side)
+    if best is None:
+        return None
+    if best[0] == 0 and MAIN_CLIP in clips:
+        return MAIN_CLIP, "left", 0
+    return best[1], best[2], best[0]
+
+
+def _largest_event_window(series: dict, cols, fps: float, margin_s: float = 1.5):
+    """Frames around the largest correction event of any reading (slice), or all frames."""
+    from .motion_metrics import correction_events
+
+    none = series.get("none")
+    best = None
+    for name, frame in series.items():
+        if name == "none" or none is None:
+            continue
+        corr = frame[cols].to_numpy() - none[cols].to_numpy()
+        for e in correction_events(corr):
+            size = float(np.abs(corr[e.start:e.end + 1]).max())
+            if best is None or size > best[0]:
+                best = (size, e.start, e.end)
+    if best is None:
+        return slice(None)
+    pad = int(margin_s * fps)
+    return slice(max(0, best[1] - pad), best[2] + pad + 1)
+
+
+def _dance_figures(out: Path, model, dance, clips) -> dict:
+    from . import figures as fig
+    from .dance import VARIANTS
+
+    made = {}
+    pick = _busiest_arm(out, clips, dance)
+    if pick is None:
+        return made
+    clip, side, n_frames = pick
+    series = {v: _series(out, clip, "exact", v) for v in VARIANTS}
+    series = {k: v for k, v in series.items() if v is not None}
+    any_s = next(iter(series.values()))
+    fps = float(dance.loc[dance["clip"] == clip, "fps"].iloc[0]) if dance is not None and len(dance) else 120.0
+    t = any_s.frame.to_numpy() / fps
+    arm_torso = [c for c in any_s.columns if c.startswith("d:") and f"{side}_" in c and "torso" in c]
+    qcols = [f"q:{side}_shoulder_abduction", f"q:{side}_shoulder_rotation"]
+    window = _largest_event_window(series, [c for c in any_s.columns if c.startswith("q:")], fps)
+    where = f"{clip}, {side} arm (exact model, arms-torso scope, theta_col 2 deg)"
+    lines = {k: 100 * v[arm_torso].min(axis=1).to_numpy()[window] for k, v in series.items()
+             if k in ("none", "avoid", "avoid+join", "avoid+join_band", "accumulate")}
+    made["fig3_arm_torso"] = (
+        f"Fig. 3: minimum {side} arm-torso distance around the largest correction event of {where}; the arm and "
+        f"clip where avoidance corrects the most frames ({n_frames}).",
+        fig.distance_over_time_figure(t[window], lines, band=2.0, title=f"{side} arm vs torso (cm), {clip}"))
+    d_cols = [c for c in any_s.columns if c.startswith("d:")]
+    if "none" in series and "avoid" in series and d_cols:
+        k = int(np.argmin(series["none"][d_cols].min(axis=1).to_numpy()))
+        allq = [c for c in any_s.columns if c.startswith("q:")]
+        made["fig4_postures"] = (
+            f"Fig. 4: posture at the deepest arm-torso collision of {clip} (frame {k}), without (a) and with (b) "
+            "avoidance.",
+            fig.posture_pair_figure(model, series["none"][allq].to_numpy()[k], series["avoid"][allq].to_numpy()[k],
+                                    f"{clip}, frame {k}"))
+    for key, variants, caption in (
+        ("fig5_no_joining", ("none", "avoid", "accumulate"),
+         "Fig. 5: arm joint angles without the joining function, zoomed on the largest correction event"),
+        ("fig6_joining", ("none", "avoid+join", "avoid+join_each_dof", "avoid+join_band", "accumulate+join",
+                          "iterate+smooth_join"),
+         "Fig. 6: arm joint angles with each reading of the joining function, zoomed on the same event"),
+    ):
+        angles = {v: np.rad2deg(series[v][qcols].to_numpy()[window]) for v in variants if v in series}
+        if angles:
+            made[key] = (f"{caption} ({where}).", fig.joint_angles_figure(t[window], angles, [c[2:] for c in qcols],
+                                                                          title=clip))
+    if dance is not None and len(dance) and dance["theta_col_deg"].nunique() > 1:
+        made["theta_sweep"] = (
+            "Frames in collision and correction steps over 1 deg/frame (at 120 fps) against theta_col, summed over "
+            "the clips, in the paper's scope; one line per reading.",
+            fig.theta_sweep_figure(dance[dance["scope"] == "arms_torso"]))
     return made
 
 
@@ -210,24 +222,49 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
     from .suite import PERF_REPEATS
 
     figs = _figures(out, accuracy, dance, clips)
-    claims = _claims(out, summary, dance, accuracy)
+    from .claims import DEFAULT_THETA_DEG, claims_summary, dance_claims, paper_distance_claim
+    from .dance import READINGS
+    from .motion_metrics import CUTOFF_HZ
+
+    all_claims = dance_claims(dance)
+    claim_cols = ["claim", "clip", "reading", "collision_model", "theta_col_deg", "measured", "holds",
+                  "holds_for_theta_col_deg"]
+    paper_claims = all_claims[all_claims["scope"] == "arms_torso"][claim_cols] if len(all_claims) else None
+    body_claims = all_claims[all_claims["scope"] == "whole_body"][claim_cols] if len(all_claims) else None
     acc = _accuracy_table(summary)
-    dance_cols = ["clip", "collision_model", "variant", "frames", "max_penetration_m", "frames_in_collision",
-                  "penetration_integral_m_s", "jerk_rms_rad_s3", "jerk_max_rad_s3", "max_joint_step_rad",
-                  "tracking_rms_rad", "wrist_error_rms_m", "elbow_error_rms_m", "runtime_s"]
-    dance_t = dance[[c for c in dance_cols if c in dance.columns]] if dance is not None and len(dance) else dance
+    dance_cols = ["scope", "clip", "collision_model", "variant", "frames", "max_penetration_m", "frames_in_collision",
+                  "penetration_integral_m_s", "jerk_rms_rad_s3", "jerk_rms_filtered_rad_s3",
+                  "correction_jerk_rms_filtered_rad_s3", "correction_events", "entry_jump_max_deg",
+                  "exit_jump_max_deg", "correction_steps_over_1deg", "tracking_rms_rad", "wrist_error_rms_m",
+                  "runtime_s"]
+    dance_t = dance
+    if dance is not None and len(dance):
+        at = dance[np.isclose(dance["theta_col_deg"], DEFAULT_THETA_DEG)] if "theta_col_deg" in dance else dance
+        dance_t = at[[c for c in dance_cols if c in at.columns]]
+    readings = pd.DataFrame([{"reading": r.name, "rests on": r.rests_on} for r in READINGS.values()])
     skipped = pd.DataFrame(manifest["skipped"] + [{"section": f["kind"], "what": f["key"], "why": f["error"]}
                                                   for f in manifest["unit_failures"]])
     sections = [
-        ("The paper's claims, checked", claims, None),
+        ("The paper's claims, checked", paper_claims, claims_summary(all_claims) + " Each row is one reading of the "
+         "paper (the readings and the sentences they rest on are listed below) at the default theta_col."),
+        ("Readings of the paper", readings, "Where the paper can be read more than one way, each reading is a named "
+         "variant; the law reacts to the arm-torso pairs in the paper's scope and to every pair (Table I's rules) "
+         "in the whole-body scope."),
+        ("Beyond the paper: the whole body", body_claims, "The same claims counted on every pair of the model, legs "
+         "included; the paper investigates only the arms against the torso."),
+        ("The paper's distance", paper_distance_claim(accuracy), None),
         ("Accuracy against the exact reference", acc,
          "Per pair type and backend over all distance categories; `with_distance` excludes pairs a backend "
          "marked unsupported or reported without a signed distance (never counted as 0)."),
         ("Hunter findings", hunt, "Worst |error| found by a hypothesis search per backend and pair type; minimal "
                                   "counterexamples are in `found/`."),
-        ("Dance case study", dance_t, "Metrics measured with the exact model after each variant's correction; "
-                                      "jerk is the third difference of the joint angles at the clip's rate (not "
-                                      "resampled)." if clips else
+        ("Dance case study", dance_t, "Metrics measured with the exact model after each variant's correction, at "
+                                      f"theta_col = {DEFAULT_THETA_DEG:g} deg (every theta_col of the sweep is in "
+                                      "`dance_metrics.csv`), per scope: penetration over the scope's pairs, jerk and "
+                                      "discontinuities over its joints. Jerk is the third difference at the clip's "
+                                      "rate, raw and after a zero-phase 4th-order Butterworth low-pass at "
+                                      f"{CUTOFF_HZ:g} Hz; a correction event is a run of frames in which the "
+                                      "correction is active, with the jump of its joint at entry and at exit." if clips else
                                       "Not run: no clip was found. The Skipped table says where the clips were "
                                       "looked for; see the README's data section."),
         ("Retargeting continuity", _continuity_table(continuity, dance),
@@ -255,7 +292,7 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
     body_html = [f"<h1>scabench report: {html.escape(out.name)}</h1>",
                  f"<p>{html.escape(' '.join(head[2:3]))}</p>", f"<p><em>{html.escape(CMU_CREDIT)}</em></p>"]
     order = {"The paper's claims, checked": ["fig1_humanoid"], "Accuracy against the exact reference": ["errors", "timing"],
-             "Dance case study": ["fig3_arm_torso", "fig4_postures", "fig5_no_joining", "fig6_joining"]}
+             "Dance case study": ["fig3_arm_torso", "fig4_postures", "fig5_no_joining", "fig6_joining", "theta_sweep"]}
     from .figures import to_data_uri
 
     for title, table, note in sections:

@@ -165,7 +165,7 @@ def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list)
     from .accuracy import accuracy_units
     from .backends import BackendUnavailable, get_backend
     from .dance import VARIANTS
-    from .dance_run import clip_label, continuity_unit, dance_unit
+    from .dance_run import THETA_SWEEP_DEG, clip_label, continuity_unit, dance_unit
     from .units import Unit
 
     backends = []
@@ -189,6 +189,7 @@ def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list)
                                          {"backend": name, "kind_a": a, "kind_b": b, "budget": options.hunt_budget,
                                           "seed": options.seed, "found_dir": str(out / "found")}))
     variants = ("none", "avoid") if options.quick else VARIANTS
+    thetas = [2.0] if options.quick else list(THETA_SWEEP_DEG)
     models = ("exact",) if options.quick else DANCE_MODELS
     for clip in clips:
         for model in models:
@@ -196,7 +197,9 @@ def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list)
                 label = clip_label(clip)
                 plan["dance"].append(Unit("dance", f"{label}__{model}__{v}", dance_unit, {
                     "clip": clip, "collision_model": model, "variant": v,
-                    "series_path": str(out / "dance" / label / model / f"series_{v.replace('+', '_')}.csv.gz")}))
+                    "series_dir": str(out / "dance" / label / model),
+                    "thetas_deg": [2.0] if v == "none" else thetas,
+                    "series_scopes": ["arms_torso"]}))
     plan["continuity"] = [Unit("continuity", clip_label(clip), continuity_unit, {"clip": clip}) for clip in clips]
     plan["perf"].append(Unit("perf", "kernels", perf_unit, {"pairs": options.perf_pairs, "seed": options.seed}))
     return plan
