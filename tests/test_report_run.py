@@ -154,7 +154,7 @@ def test_quick_run_writes_every_part_of_the_report(quick_report):
         png = (quick_report / "figures" / f"{name}.png").read_bytes()
         assert png.startswith(PNG), name
     series = sorted((quick_report / "dance" / QUICK_CLIP / "exact").glob("series_*.csv.gz"))
-    assert [p.name for p in series] == ["series_avoid.csv.gz", "series_none.csv.gz"]
+    assert [p.name for p in series] == ["series_avoid__arms_torso.csv.gz", "series_none__arms_torso.csv.gz"]
     header = gzip.decompress(series[0].read_bytes()).split(b"\n", 1)[0].decode()
     assert header.startswith("frame,variant,q:") and "d:" in header
     assert _temp_files(quick_report) == []
@@ -177,10 +177,12 @@ def test_quick_run_tables_hold_every_section(quick_report):
     hunt = pd.read_csv(quick_report / "hunt.csv")
     assert len(hunt) and (hunt.examples > 0).all()
     dance = pd.read_csv(quick_report / "dance_metrics.csv")
-    assert sorted(zip(dance["clip"], dance["collision_model"], dance["variant"], strict=True)) == [
-        (QUICK_CLIP, "exact", "avoid"), (QUICK_CLIP, "exact", "none")]
-    none, avoid = (dance.set_index("variant").loc[v] for v in ("none", "avoid"))
-    assert none.frames_in_collision > 0 and avoid.max_penetration_m < none.max_penetration_m
+    assert sorted(zip(dance["clip"], dance["collision_model"], dance["variant"], dance["scope"], strict=True)) == [
+        (QUICK_CLIP, "exact", v, s) for v in ("avoid", "none") for s in ("arms_torso", "whole_body")]
+    assert set(dance["theta_col_deg"]) == {2.0}
+    body = dance[dance["scope"] == "whole_body"].set_index("variant")
+    assert body.loc["none"].frames_in_collision > 0
+    assert body.loc["avoid"].max_penetration_m < body.loc["none"].max_penetration_m
     perf = pd.read_csv(quick_report / "performance.csv")
     assert list(perf.pair) == [f"{a}-{b}" for a, b in ri.PAIR_KINDS]
     assert (perf.kernel_ns_per_pair > 0).all()
@@ -374,7 +376,7 @@ def test_resume_after_kill_recomputes_nothing_and_duplicates_nothing(quick_repor
     assert len(accuracy) == rows_per_kind["accuracy"]
     assert not accuracy.duplicated(["case_id", "backend"]).any()
     dance = pd.read_csv(report / "dance_metrics.csv")
-    assert len(dance) == rows_per_kind["dance"] and not dance.duplicated(["clip", "collision_model", "variant"]).any()
+    assert len(dance) == rows_per_kind["dance"] and not dance.duplicated(["clip", "collision_model", "variant", "scope", "theta_col_deg"]).any()
     hunt = pd.read_csv(report / "hunt.csv")
     assert len(hunt) == rows_per_kind["hunt"] and not hunt.duplicated(["backend", "pair"]).any()
     if _same_code(quick_report, report):
