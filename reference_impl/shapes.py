@@ -57,7 +57,8 @@ class Shape:
         if self.batched:
             raise ValueError(f"{type(self).__name__}: cannot broadcast a batch of {len(self)} to {n}")
         new = object.__new__(type(self))
-        Shape.__init__(new, {k: np.repeat(getattr(self, "_" + k), n or 1, axis=0) for k in self._fields}, True)
+        n = 1 if n is None else n
+        Shape.__init__(new, {k: np.repeat(getattr(self, "_" + k), n, axis=0) for k in self._fields}, True)
         return new
 
     def arrays(self) -> dict[str, np.ndarray]:
