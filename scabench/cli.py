@@ -9,7 +9,11 @@ Bad input ends with a one-line message naming the file and field, exit status 2.
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from .data import ClipNotFoundError
@@ -52,6 +56,7 @@ def _add_accuracy(sub):
     p.add_argument("--seed", type=int, default=None, help="override the families' generator seeds")
     p.add_argument("--per-category", type=int, default=None, help="generated pairs per distance category")
     p.add_argument("--quick", action="store_true", help="3 pairs per category and the medium tessellation only (< 1 min)")
+    _add_call_limits(p)
     _add_execution(p)
     p.set_defaults(func=_cmd_accuracy)
 
@@ -70,7 +75,10 @@ def _cmd_accuracy(args) -> int:
     from .atomic import atomic_write_csv, atomic_write_json
     from .cases import load_families
     from .units import run_units
+    from .watchdog import check_call_timeout
 
+    check_call_timeout(args.call_timeout, "--call-timeout")
+    check_call_timeout(args.warm_up_timeout, "--warm-up-timeout")
     families = load_families([Path(p) for p in args.cases] if args.cases else None)
     backends = list(args.backends or DEFAULT_ACCURACY_BACKENDS)
     if args.quick:
@@ -80,7 +88,8 @@ def _cmd_accuracy(args) -> int:
     _check_backends(backends)
     units = []
     for fam in families:
-        units += accuracy_units([fam], backends, fam.per_category if per_category is None else per_category, args.seed)
+        units += accuracy_units([fam], backends, fam.per_category if per_category is None else per_category, args.seed,
+                                args.call_timeout, args.warm_up_timeout)
     out = Path(args.out)
     frames = run_units(units, out, resume=not args.no_resume, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.no_progress, description="accuracy")
@@ -105,16 +114,14 @@ def _format_summary(summary) -> str:
     return table.to_string(float_format=lambda v: f"{v:.3g}")
 
 
-def _check_backends(names) -> None:
+def _check_backends(names, flag: str = "--backends") -> None:
     from .backends import BackendUnavailable, get_backend
 
     for name in names:
         try:
             get_backend(name)
-        except BackendUnavailable as exc:
-            raise SystemExit(f"scabench: {exc}") from None
-        except ValueError as exc:
-            raise SystemExit(f"scabench: --backends {name}: {exc}") from None
+        except (BackendUnavailable, ValueError) as exc:
+            raise ValueError(f"{flag} {name}: {exc}") from None
 
 
 def _add_hunt(sub):
@@ -137,13 +144,20 @@ def _add_hunt(sub):
     p.set_defaults(func=_cmd_hunt)
 
 
-def _add_time_limits(p, per_run=None, per_run_help=""):
-    from .hunt import DEFAULT_TIME_LIMIT_S
-    from .watchdog import DEFAULT_CALL_TIMEOUT_S
+def _add_call_limits(p, what="a backend query"):
+    from .watchdog import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S
 
     p.add_argument("--call-timeout", type=float, default=DEFAULT_CALL_TIMEOUT_S, metavar="SECONDS",
-                   help="a backend query still running after this long is abandoned and recorded as a "
+                   help=f"{what} still running after this long is abandoned and recorded as a "
                    "'timeout' finding; queries run in a watched worker process (default: %(default)s)")
+    p.add_argument("--warm-up-timeout", type=float, default=WARM_UP_TIMEOUT_S, metavar="SECONDS",
+                   help="the same for the first (warm-up) queries of each pair type (default: %(default)s)")
+
+
+def _add_time_limits(p, per_run=None, per_run_help=""):
+    from .hunt import DEFAULT_TIME_LIMIT_S
+
+    _add_call_limits(p)
     p.add_argument("--in-process", action="store_true",
                    help="query the backend in this process: faster, but a query that never returns hangs the run")
     if per_run:
@@ -171,14 +185,14 @@ def _cmd_hunt(args) -> int:
     from .backends import get_backend
     from .hunt import hunt_pair
 
-    _check_backends([args.backend])
+    _check_backends([args.backend], "--backend")
     backend = get_backend(args.backend)
     pairs = [p for p in _parse_pairs(args.pair) if backend.supports(*p)]
     rows = []
     for pair in tqdm(pairs, desc=f"hunt {backend.name}", unit="pair", file=sys.stderr):
         result = hunt_pair(args.backend, pair, budget=args.budget, seed=args.seed, save=not args.no_save,
                            found_dir=args.found_dir, isolate=not args.in_process, call_timeout_s=args.call_timeout,
-                           time_limit_s=args.time_limit)
+                           time_limit_s=args.time_limit, warm_up_timeout_s=args.warm_up_timeout)
         rows.append(result.row())
     table = pd.DataFrame(rows)
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
@@ -233,12 +247,12 @@ def _cmd_properties(args) -> int:
     from .atomic import atomic_write_csv, atomic_write_json
     from .properties import conformance_summary, run_properties
 
-    _check_backends([args.backend])
+    _check_backends([args.backend], "--backend")
     table = run_properties(args.backend, budget=args.budget, seed=args.seed,
                            pairs=[f"{a}-{b}" for a, b in _parse_pairs(args.pair)], found_dir=args.found_dir,
                            properties=args.properties, rtol=args.rtol, witness_rtol=args.witness_rtol,
                            save=not args.no_save, isolate=not args.in_process, call_timeout_s=args.call_timeout,
-                           progress=not args.no_progress)
+                           warm_up_timeout_s=args.warm_up_timeout, progress=not args.no_progress)
     safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in args.backend)
     out = Path(args.out) if args.out else Path("reports") / "properties" / safe
     atomic_write_csv(out / "properties.csv", table)
@@ -312,12 +326,44 @@ def _add_run(sub):
 
 
 def _cmd_run(args) -> int:
-    from .report import run_suite
+    from .lock import LOCK_NAME, FolderLock
+    from .report import REPORT_MARKERS, _check_name, _command, run_suite
 
-    out = run_suite(args.out, args.name, quick=args.quick, seed=args.seed, resume=args.resume, force=args.force,
-                    workers=args.workers, progress=not args.no_progress)
+    _check_name(args.name)
+    folder = Path(args.out) / args.name
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{folder}: exists and is not a folder")
+    _check_writable(Path(args.out))
+    with FolderLock(folder):
+        content = [p for p in folder.iterdir() if p.name != LOCK_NAME]
+        is_report = any((folder / marker).exists() for marker in REPORT_MARKERS)
+        if content and not is_report and (args.force or args.resume):
+            raise ValueError(f"{folder}: not a scabench report (none of {', '.join(REPORT_MARKERS)}); "
+                             f"--{'force' if args.force else 'resume'} does not touch it")
+        if content and not (args.force or args.resume):
+            raise ValueError(f"{folder}: a report of this name exists; pass --resume to continue it or --force to "
+                             "replace it")
+        if args.force:
+            for path in content:
+                shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
+        # the folder is vetted and holds only the lock: run_suite continues it (nothing to continue when fresh)
+        out = run_suite(args.out, args.name, quick=args.quick, seed=args.seed, resume=True, force=False,
+                        workers=args.workers, progress=not args.no_progress,
+                        argv=_command(args.out, args.name, args.quick, args.seed, args.resume, args.force,
+                                      args.workers))
     print(f"wrote {out / 'report.md'} and {out / 'report.html'}")
     return 0
+
+
+def _check_writable(folder: Path) -> None:
+    """A usage error, before any work, if ``folder`` (or its nearest existing parent) cannot be written."""
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise ValueError(f"--out {folder}: {probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {folder}: {probe} is not writable")
 
 
 def _cmd_backends(args) -> int:
@@ -347,9 +393,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``finally`` runs (workers stopped, locks and
+    temporary folders removed)."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() \
+        else None
     try:
         return int(args.func(args) or 0)
     except (ValueError, ClipNotFoundError) as exc:
@@ -358,6 +415,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("scabench: interrupted; finished units are kept, rerun the same command to resume", file=sys.stderr)
         return 130
+    except _Terminated:
+        print("scabench: terminated; finished units are kept, rerun the same command to resume", file=sys.stderr)
+        return 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

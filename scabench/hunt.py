@@ -38,7 +38,15 @@ from .backends import get_backend
 from .backends.base import NoSignedDistance, Unsupported
 from .found import save_found_case
 from .strategies import pairs
-from .watchdog import DEFAULT_CALL_TIMEOUT_S, QueryFailure, RemoteBackend, check_call_timeout, warm_up
+from .watchdog import (
+    DEFAULT_CALL_TIMEOUT_S,
+    WARM_UP_TIMEOUT_S,
+    QueryError,
+    QueryFailure,
+    RemoteBackend,
+    check_call_timeout,
+    warm_up,
+)
 
 __all__ = ["HuntResult", "hunt_pair", "error_of", "DEFAULT_TIME_LIMIT_S", "MAX_QUERY_FAILURES", "SEARCH_SHARE"]
 
@@ -68,8 +76,9 @@ class HuntResult:
     Attributes
     ----------
     status : str
-        ``"ok"``, ``"unsupported"`` or ``"timeout"`` (some queries timed out or crashed; they are
-        findings, saved with ``finding = "timeout"`` / ``"crash"``).
+        ``"ok"``, ``"unsupported"``, ``"timeout"`` (some queries timed out), ``"crash"`` (the worker
+        died inside a query) or ``"error"`` (some queries raised or returned no result); each failed
+        query is a finding, saved with ``finding = "timeout"`` / ``"crash"`` / ``"error"``.
     timeouts : int
         Queries that did not return within the call timeout (crashes included).
     time_limited : bool
@@ -122,6 +131,7 @@ class _Queries:
         self.deadline = search_deadline
         self.end = end
         self.failures: list[QueryFailure] = []
+        self.errors: list[QueryError] = []
         self.time_limited = False
 
     def error(self, a, b) -> tuple[float, float, float]:
@@ -133,10 +143,17 @@ class _Queries:
             raise _OutOfTime
         if any(a == f.a and b == f.b for f in self.failures):
             return 0.0, np.nan, np.nan
+        if any(a == e.a and b == e.b for e in self.errors):
+            return 0.0, np.nan, np.nan
         try:
             return error_of(self.backend, a, b)
         except QueryFailure as exc:
             self.failures.append(exc)
+            return 0.0, np.nan, np.nan
+        except Exception as exc:  # the backend raised or returned something that is not a result
+            self.errors.append(QueryError(f"{type(exc).__name__}: {exc}", self.backend.name, a, b))
+            if len(self.errors) >= MAX_QUERY_FAILURES:
+                raise _OutOfTime from None
             return 0.0, np.nan, np.nan
 
 
@@ -155,7 +172,8 @@ _HUNT_BASE = settings.get_profile("default")
 def hunt_pair(backend_name: str, pair: tuple[str, str], budget: int = 200, seed: int = 0,
               save: bool = True, found_dir=None, *, isolate: bool = True,
               call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S,
-              time_limit_s: float = DEFAULT_TIME_LIMIT_S) -> HuntResult:
+              time_limit_s: float = DEFAULT_TIME_LIMIT_S,
+              warm_up_timeout_s: float = WARM_UP_TIMEOUT_S) -> HuntResult:
     """Search ``budget`` examples for the worst error of ``backend_name`` on ``pair``.
 
     Parameters
@@ -177,7 +195,9 @@ def hunt_pair(backend_name: str, pair: tuple[str, str], budget: int = 200, seed:
     call_timeout_s : float
         With ``isolate``, a query not answered within this long (seconds) is a ``timeout`` finding.
     time_limit_s : float
-        Wall-clock budget of the whole hunt (seconds); the JIT warm-up is not counted.
+        Wall-clock budget of the whole hunt (seconds); the warm-up is not counted.
+    warm_up_timeout_s : float
+        With ``isolate``, the time limit of the warm-up queries (seconds).
 
     Returns
     -------
@@ -189,7 +209,7 @@ def hunt_pair(backend_name: str, pair: tuple[str, str], budget: int = 200, seed:
     if not local.supports(*pair):
         return HuntResult(local.name, local.version, pair, 0, np.nan, np.nan, np.nan, np.nan, "unsupported",
                           status="unsupported")
-    backend = RemoteBackend(backend_name, call_timeout_s) if isolate else local
+    backend = RemoteBackend(backend_name, call_timeout_s, warm_up_timeout_s) if isolate else local
     try:
         return _hunt(backend, pair, budget, seed, save, found_dir, time_limit_s, call_timeout_s if isolate else None)
     finally:
@@ -198,7 +218,10 @@ def hunt_pair(backend_name: str, pair: tuple[str, str], budget: int = 200, seed:
 
 
 def _hunt(backend, pair, budget, seed, save, found_dir, time_limit_s, call_timeout_s) -> HuntResult:
-    warm_up(backend, pair)  # JIT compilation and the library's first call stay out of the time limit
+    try:  # the library's first call stays out of the time limit
+        warm_up(backend, pair)
+    except Exception:  # noqa: S110 - a failing or hanging backend fails the hunt's queries too, as findings
+        pass
     started = time.monotonic()
     queries = _Queries(backend, started + SEARCH_SHARE * time_limit_s, started + time_limit_s)
     worst = {"err": 0.0, "ref": np.nan, "dist": np.nan, "a": None, "b": None}
@@ -250,12 +273,30 @@ def _hunt(backend, pair, budget, seed, save, found_dir, time_limit_s, call_timeo
                     {"kind": "hunt", "finding": failure.finding, "call_timeout_s": float(call_timeout_s),
                      "message": str(failure)}, found_dir)
                 saved = saved or str(path)
+    if queries.errors:
+        first = queries.errors[0]
+        notes.append(f"{len(queries.errors)} quer{'y' if len(queries.errors) == 1 else 'ies'} raised or returned no "
+                     f"result; first: {first}")
+        if save:
+            path = save_found_case(backend.name, backend.version, pair, "hunt: query raised", first.a, first.b,
+                                   {"kind": "hunt", "finding": "error", "message": str(first)}, found_dir)
+            saved = saved or str(path)
     if queries.time_limited:
         notes.append(f"stopped by the time limit of {time_limit_s:g} s")
     return HuntResult(backend.name, backend.version, pair, count[0], worst["err"], worst["ref"], worst["dist"],
-                      minimal, saved, a, b, status="timeout" if failures else "ok", timeouts=len(failures),
+                      minimal, saved, a, b, status=_status(failures, queries.errors), timeouts=len(failures),
                       time_limited=queries.time_limited, elapsed_s=time.monotonic() - started,
                       note="; ".join(notes))
+
+
+def _status(failures: list, errors: list) -> str:
+    """``crash`` or ``timeout`` if queries did not return (a crash first), ``error`` if some raised, else ``ok``."""
+    findings = {f.finding for f in failures}
+    if "crash" in findings:
+        return "crash"
+    if findings:
+        return "timeout"
+    return "error" if errors else "ok"
 
 
 def _shrink(queries: _Queries, strategy, worst: dict, budget: int, seed: int):

@@ -48,6 +48,7 @@ def pid_alive(pid: int) -> bool:
 def die_with_parent(parent_pid: int | None = None) -> None:
     """Make this process exit when ``parent_pid`` (default: its current parent) dies."""
     parent = os.getppid() if parent_pid is None else parent_pid
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler: terminate() must end a worker
     if sys.platform.startswith("linux"):
         try:
             import ctypes

@@ -75,7 +75,7 @@ from .found import save_found_case
 from .overlap import bounding_ball, overlap, support, surface_residual
 from .strategies import pairs as pair_strategy
 from .strategies import rotations
-from .watchdog import DEFAULT_CALL_TIMEOUT_S, KnownHang, Watchdog, check_call_timeout
+from .watchdog import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S, KnownHang, Watchdog, check_call_timeout
 
 __all__ = [
     "PROPERTIES",
@@ -702,8 +702,8 @@ def _failed_row(task: dict, backend, status: str, note: str, path: str = "") -> 
 def run_properties(backend_name: str, budget: int = DEFAULT_BUDGET, seed: int = 0,
                    pairs: Iterable | None = None, found_dir=None, *, properties: Iterable[str] | None = None,
                    rtol: float | None = None, witness_rtol: float | None = None, save: bool = True,
-                   isolate: bool = True,
-                   call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S, progress: bool = False) -> pd.DataFrame:
+                   isolate: bool = True, call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S,
+                   warm_up_timeout_s: float = WARM_UP_TIMEOUT_S, progress: bool = False) -> pd.DataFrame:
     """Property conformance of one backend: one row per property x pair type.
 
     Parameters
@@ -732,6 +732,8 @@ def run_properties(backend_name: str, budget: int = DEFAULT_BUDGET, seed: int = 
         elsewhere it is spawned, which needs the usual ``if __name__ == "__main__":`` guard in scripts.
     call_timeout_s : float
         With ``isolate``, a single backend query running longer than this is reported as hung.
+    warm_up_timeout_s : float
+        With ``isolate``, the same for the warm-up queries of each pair type.
     progress : bool
         Show a progress bar on stderr.
 
@@ -766,7 +768,7 @@ def run_properties(backend_name: str, budget: int = DEFAULT_BUDGET, seed: int = 
 
         bar = tqdm(total=len(tasks), desc=f"properties {backend_name}", unit="check", dynamic_ncols=True)
     rows = []
-    watchdog = Watchdog(call_timeout_s) if isolate else None
+    watchdog = Watchdog(call_timeout_s, warm_up_timeout_s) if isolate else None
     known_hangs: list = []  # inputs on which a query never returned, avoided by later checks
     try:
         for task in tasks:
@@ -799,7 +801,7 @@ def _watched_row(watchdog: Watchdog, task: dict, backend, call_timeout_s: float,
                 payload["counterexample"] = saved
             return payload
         if status == "error":
-            raise RuntimeError(f"property {task['prop']} on {pair[0]}-{pair[1]}: {payload}")
+            return _failed_row(task, backend, "error", f"the check raised: {payload}")
         if status == "crashed":
             return _failed_row(task, backend, "crashed", f"the worker process died (exit code {payload}) "
                                                          "inside the backend")

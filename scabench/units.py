@@ -328,14 +328,13 @@ def _run_pool(todo, out_dir, workers, timeout_s, failures, bar, deps) -> None:
     pool = ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent, initargs=(os.getpid(),))
     futures = {pool.submit(_run_unit, u): u for u in todo}
     pending = set(futures)
+    finished = False
     try:
         while pending:
             done, pending = wait(pending, timeout=timeout_s, return_when=FIRST_COMPLETED)
             if not done:  # nothing finished for timeout_s: a library call that never returns
                 for fut in pending:
                     _fail(futures[fut], TimeoutError(f"no unit finished for {timeout_s:g} s"), failures)
-                for proc in list((getattr(pool, "_processes", None) or {}).values()):
-                    proc.terminate()
                 break
             for fut in done:
                 try:
@@ -343,7 +342,11 @@ def _run_pool(todo, out_dir, workers, timeout_s, failures, bar, deps) -> None:
                 except Exception as exc:
                     _fail(futures[fut], exc, failures)
                 bar.update(1)
+        finished = not pending
     finally:
+        if not finished:  # abandoned units, an exception, Ctrl-C or SIGTERM: no worker is left running
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                proc.terminate()
         pool.shutdown(wait=False, cancel_futures=True)
 
 

@@ -16,19 +16,25 @@ replay of such cases: the search stays in the calling process and only each ``di
 sent to a worker, answered within ``call_timeout_s`` or abandoned with :class:`QueryTimeout` (the
 worker is then replaced) - the search goes on with nothing lost.
 
-The first queries of each pair type (JIT compilation of the reference kernels, library start-up)
-are made on plain, well separated shapes with a generous deadline (:data:`WARM_UP_TIMEOUT_S`), so
-compiling is not mistaken for hanging. The worker is forked where the platform allows it (it
-then inherits compiled kernels and imported user modules), else spawned.
+The first queries of each pair type (library start-up) are made on plain, well separated shapes
+with a longer deadline (``warm_up_timeout_s``, default :data:`WARM_UP_TIMEOUT_S`), so starting up
+is not mistaken for hanging; the reference kernels are compiled in the parent before the worker is
+forked (:func:`scabench.suite.warm_up_kernels`), so the warm-up does not include numba's compilation.
+A warm-up query that raises is ignored (the checked queries will say what is wrong); one that does
+not return ends the warm-up, and a :class:`RemoteBackend` then answers every query of that pair type
+with :class:`QueryTimeout` at once. The worker is forked where the platform allows it (it then
+inherits compiled kernels and imported user modules), else spawned. Workers die with their parent
+(:func:`scabench.lifecycle.die_with_parent`) and the temporary folder of a killed run is removed by
+the next one.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import multiprocessing
 import os
 import pickle
 import shutil
-import tempfile
 import time
 from collections.abc import Callable
 
@@ -45,6 +51,7 @@ __all__ = [
     "QueryFailure",
     "QueryTimeout",
     "QueryCrashed",
+    "QueryError",
     "RemoteBackend",
     "Heartbeat",
     "WatchedBackend",
@@ -56,8 +63,10 @@ __all__ = [
 #: A single backend query running longer than this (seconds) is reported as hung (after the
 #: warm-up, one query of the built-in backends takes microseconds to milliseconds).
 DEFAULT_CALL_TIMEOUT_S = 5.0
-#: The first queries of each pair type (JIT compilation, library start-up) get this long (seconds).
-WARM_UP_TIMEOUT_S = 900.0
+#: The first queries of each pair type (library start-up) get this long (seconds) by default.
+WARM_UP_TIMEOUT_S = 60.0
+#: Prefix of the watched worker's temporary folder (followed by the parent's pid).
+TEMP_PREFIX = "scabench-watchdog-"
 #: Size and centre distance of the warm-up shapes (metres): well separated, nothing degenerate.
 WARM_UP_SIZE_M = 0.1
 WARM_UP_GAP_M = 1.0
@@ -92,12 +101,19 @@ class KnownHang(Exception):
     """Raised instead of repeating a query that never returned in an earlier worker."""
 
 
-def check_call_timeout(call_timeout_s) -> float:
+def check_call_timeout(call_timeout_s, name: str = "call_timeout_s") -> float:
     """Validate a per-call timeout (seconds)."""
     if isinstance(call_timeout_s, bool) or not isinstance(call_timeout_s, (int, float)) \
             or not (np.isfinite(call_timeout_s) and call_timeout_s > 0):
-        raise ValueError(f"call_timeout_s: expected a positive number of seconds, got {call_timeout_s!r}")
+        raise ValueError(f"{name}: expected a positive number of seconds, got {call_timeout_s!r}")
     return float(call_timeout_s)
+
+
+def _precompile() -> None:
+    """Compile the reference kernels here, so that forked workers inherit them."""
+    from .suite import warm_up_kernels
+
+    warm_up_kernels()
 
 
 class Heartbeat:
@@ -179,16 +195,16 @@ def _warm_shape(kind: str, center) -> ri.Shape:
     return ri.EllipticalCapsule(center, np.eye(3), [size, 0.5 * size, 0.75 * size], size)
 
 
-def warm_up(backend, pair, heartbeat: Heartbeat | None = None) -> None:
+def warm_up(backend, pair, heartbeat: Heartbeat | None = None, warm_up_timeout_s: float = WARM_UP_TIMEOUT_S) -> None:
     """First calls of a pair type (both orders, and against a sphere for the zero-length capsule
-    property), on well-separated shapes, under the generous warm-up deadline.
+    property), on well-separated shapes, under the warm-up deadline.
 
-    A JIT-compiled backend (the reference) compiles its kernels on its first call of each pair
-    type, which can take longer than ``call_timeout_s`` and must not be reported as a hang.
+    A backend's first call of each pair type (library start-up, a JIT compilation) can take longer
+    than ``call_timeout_s`` and must not be reported as a hang.
     """
     allowed = None
     if heartbeat is not None:
-        allowed, heartbeat.allowed_s = heartbeat.allowed_s, WARM_UP_TIMEOUT_S
+        allowed, heartbeat.allowed_s = heartbeat.allowed_s, warm_up_timeout_s
     try:
         A = _warm_shape(pair[0], [0.0, 0.0, 0.0])
         B = _warm_shape(pair[1], [WARM_UP_GAP_M, 0.0, 0.0])
@@ -205,7 +221,11 @@ def warm_up(backend, pair, heartbeat: Heartbeat | None = None) -> None:
             heartbeat.allowed_s = allowed
 
 
-def _worker(conn, stamp, path: str, call_timeout_s: float) -> None:
+def _worker(conn, stamp, path: str, call_timeout_s: float, warm_up_timeout_s: float, parent: int) -> None:
+    from .lifecycle import die_with_parent
+
+    die_with_parent(parent)
+    faulthandler.disable()  # a crash is the parent's finding, not a dump on the user's terminal
     heartbeat = Heartbeat(stamp, path, call_timeout_s)
     backends: dict = {}
     warm: set = set()
@@ -220,8 +240,11 @@ def _worker(conn, stamp, path: str, call_timeout_s: float) -> None:
             backend = backends[name]
             backend.avoid = list(task["avoid"])
             if (name, pair) not in warm:
-                warm_up(backend, pair, heartbeat)
                 warm.add((name, pair))
+                try:
+                    warm_up(backend, pair, heartbeat, warm_up_timeout_s)
+                except Exception:  # noqa: S110 - the checked queries raise it again, as findings
+                    pass
             conn.send(("ok", task["func"](**task["kwargs"], backend=backend)))
         except Exception as exc:
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
@@ -234,16 +257,21 @@ class Watchdog:
     ----------
     call_timeout_s : float
         A single backend call still running after this long (seconds) is abandoned.
+    warm_up_timeout_s : float
+        The same for the warm-up calls of each pair type.
 
     Use as a context manager, or call :meth:`close`.
     """
 
-    def __init__(self, call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S):
+    def __init__(self, call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S, warm_up_timeout_s: float = WARM_UP_TIMEOUT_S):
+        from .lifecycle import make_temp_folder
+
         self.call_timeout_s = check_call_timeout(call_timeout_s)
+        self.warm_up_timeout_s = check_call_timeout(warm_up_timeout_s, "warm_up_timeout_s")
         # fork (POSIX) inherits the compiled kernels and needs no ``__main__`` guard in user scripts
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
         self.ctx = multiprocessing.get_context(method)
-        self.folder = tempfile.mkdtemp(prefix="scabench-watchdog-")
+        self.folder = make_temp_folder(TEMP_PREFIX)
         self.path = os.path.join(self.folder, "current_call.pkl")
         self.process = None
 
@@ -256,8 +284,10 @@ class Watchdog:
     def _start(self):
         self.stamp = self.ctx.Value("d", 0.0, lock=False)
         self.conn, child = self.ctx.Pipe()
-        self.process = self.ctx.Process(target=_worker, args=(child, self.stamp, self.path, self.call_timeout_s),
-                                        daemon=True)
+        if self.ctx.get_start_method() == "fork":
+            _precompile()
+        self.process = self.ctx.Process(target=_worker, daemon=True, args=(
+            child, self.stamp, self.path, self.call_timeout_s, self.warm_up_timeout_s, os.getpid()))
         self.process.start()
         child.close()
 
@@ -360,7 +390,17 @@ class QueryCrashed(QueryFailure):
     finding = "crash"
 
 
-def _query_worker(conn, backend_name: str) -> None:
+class QueryError(QueryFailure):
+    """The backend raised, or returned something that is not a result (a string, a NaN)."""
+
+    finding = "error"
+
+
+def _query_worker(conn, backend_name: str, parent: int) -> None:
+    from .lifecycle import die_with_parent
+
+    die_with_parent(parent)
+    faulthandler.disable()  # a crash is the parent's finding, not a dump on the user's terminal
     backend = get_backend(backend_name)
     while True:
         task = conn.recv()
@@ -388,16 +428,22 @@ class RemoteBackend:
     call_timeout_s : float
         A ``distance`` call not answered within this long (seconds) raises :class:`QueryTimeout`
         and the worker is replaced by a fresh one on the next call.
+    warm_up_timeout_s : float
+        The same for the warm-up calls.
 
     Notes
     -----
     The first call of each ordered pair of shape kinds in a worker is preceded by warm-up calls on
-    plain, well-separated shapes with the generous :data:`WARM_UP_TIMEOUT_S` (JIT compilation and
-    library start-up are not hangs). Use as a context manager, or call :meth:`close`.
+    plain, well-separated shapes with ``warm_up_timeout_s`` (library start-up is not a hang). A
+    warm-up call that does not return makes every later query of that pair type raise
+    :class:`QueryTimeout` at once. Use as a context manager, or call :meth:`close`.
     """
 
-    def __init__(self, backend_name: str, call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S):
+    def __init__(self, backend_name: str, call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S,
+                 warm_up_timeout_s: float = WARM_UP_TIMEOUT_S):
         self.call_timeout_s = check_call_timeout(call_timeout_s)
+        self.warm_up_timeout_s = check_call_timeout(warm_up_timeout_s, "warm_up_timeout_s")
+        self.warm_up_failed: dict = {}
         self.backend_name = backend_name
         self.local = get_backend(backend_name)  # fails early on an unknown or unavailable backend
         self.name = self.local.name
@@ -428,7 +474,10 @@ class RemoteBackend:
 
     def _start(self) -> None:
         self.conn, child = self.ctx.Pipe()
-        self.process = self.ctx.Process(target=_query_worker, args=(child, self.backend_name), daemon=True)
+        if self.ctx.get_start_method() == "fork":
+            _precompile()
+        self.process = self.ctx.Process(target=_query_worker, args=(child, self.backend_name, os.getpid()),
+                                        daemon=True)
         self.process.start()
         child.close()
         self.warm = set()
@@ -475,10 +524,20 @@ class RemoteBackend:
             The worker died inside the query.
         """
         kinds = (A.kind, B.kind)
+        if kinds in self.warm_up_failed:
+            raise type(self.warm_up_failed[kinds])(str(self.warm_up_failed[kinds]), self.name, A, B)
         if kinds not in self.warm:
             for X, Y in _warm_pairs(kinds):
-                if self.local.supports(X.kind, Y.kind):
-                    self._call(X, Y, WARM_UP_TIMEOUT_S)
+                if not self.local.supports(X.kind, Y.kind):
+                    continue
+                try:
+                    self._call(X, Y, self.warm_up_timeout_s)
+                except QueryFailure as exc:
+                    self.warm_up_failed[kinds] = type(exc)(f"{exc} (a warm-up query of {kinds[0]}-{kinds[1]}; "
+                                                           "its later queries are not made)", self.name, A, B)
+                    raise self.warm_up_failed[kinds] from None
+                except Exception:  # noqa: S110 - the query itself raises it again, as a finding
+                    pass
             self.warm.add(kinds)
         return self._call(A, B, self.call_timeout_s)
 

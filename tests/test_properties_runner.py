@@ -351,8 +351,8 @@ def test_cli_passes_a_conforming_backend_and_fails_a_broken_one(tmp_path, capsys
 def test_cli_rejects_a_bad_pair_and_an_unknown_backend(capsys):
     assert main(["properties", "--backend", "reference", "--pair", "sphere-cube", "--no-progress"]) == 2
     assert "--pair sphere-cube" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["properties", "--backend", "no-such-backend", "--no-progress"])
+    assert main(["properties", "--backend", "no-such-backend", "--no-progress"]) == 2
+    assert "--backend no-such-backend: name: unknown backend" in capsys.readouterr().err
 
 
 def test_conformance_summary_counts_and_grid():

@@ -197,6 +197,8 @@ def _load_user(spec: str, options: dict) -> UserBackend:
         module = _import_user_module(module_name)
     except ImportError as exc:
         raise BackendUnavailable(spec, f"cannot import {module_name!r} ({exc})") from exc
+    except Exception as exc:  # the module's own code raised while it was imported
+        raise BackendUnavailable(spec, f"importing {module_name!r} raised {type(exc).__name__}: {exc}") from exc
     factory = module
     for part in attr.split("."):
         try:
@@ -205,7 +207,13 @@ def _load_user(spec: str, options: dict) -> UserBackend:
             raise ValueError(f"name: {module_name!r} has no attribute {attr!r}") from exc
     if not callable(factory):
         raise ValueError(f"name: {spec!r} is not callable")
-    return UserBackend(factory(**options), spec)
+    try:
+        inner = factory(**options)
+    except (TypeError, ValueError) as exc:  # bad options: the caller's mistake, named as such
+        raise ValueError(f"{spec}: {exc}") from exc
+    except Exception as exc:
+        raise BackendUnavailable(spec, f"the factory raised {type(exc).__name__}: {exc}") from exc
+    return UserBackend(inner, spec)
 
 
 def _import_user_module(module_name: str):
@@ -223,7 +231,11 @@ def _import_user_module(module_name: str):
                                                       or os.path.isfile(os.path.join(cwd, f"{top}.py"))):
             raise
         sys.path.insert(0, cwd)
-        return importlib.import_module(module_name)
+        try:
+            return importlib.import_module(module_name)
+        finally:  # the module keeps its place in sys.modules; later imports do not look in cwd first
+            if cwd in sys.path:
+                sys.path.remove(cwd)
 
 
 class UserBackend:

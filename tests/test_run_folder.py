@@ -1,0 +1,101 @@
+"""``scabench run`` and its report folder: one run per folder (a lock), ``--resume`` and ``--force``
+only on report folders, and unusable ``--out`` folders refused before any work."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from scabench import cli
+from scabench.lock import LOCK_NAME, FolderBusy, FolderLock
+
+#: How long to wait for the lock-holding helper process to start (seconds); polled, generous.
+HELPER_START_S = 120
+HOLDER = ("import sys, time\nfrom scabench.lock import FolderLock\nFolderLock(sys.argv[1]).acquire()\n"
+          "print('held', flush=True)\ntime.sleep(600)\n")
+
+
+def _run_cli(args: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli.main(args)
+    return code, out.getvalue(), err.getvalue()
+
+
+def _quick(root: Path, name: str, *extra: str) -> list[str]:
+    return ["run", "--quick", "--no-progress", "--out", str(root), "--name", name, *extra]
+
+
+@pytest.mark.parametrize("flag", ["--resume", "--force"])
+def test_resume_and_force_leave_a_folder_that_is_not_a_report_alone(tmp_path, flag):
+    draft = tmp_path / "victim" / "notes" / ".draft.tmp"
+    draft.parent.mkdir(parents=True)
+    draft.write_text("my notes")
+    code, _, err = _run_cli(_quick(tmp_path, "victim", flag))
+    assert code == 2
+    assert "not a scabench report" in err and flag in err
+    assert draft.read_text() == "my notes"
+    assert sorted(p.name for p in (tmp_path / "victim").iterdir()) == ["notes"]
+
+
+@pytest.fixture
+def held(tmp_path):
+    """A report folder whose lock is held by another live process."""
+    folder = tmp_path / "busy"
+    (folder / "units").mkdir(parents=True)
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(folder)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        yield folder, holder.pid
+    finally:
+        holder.kill()
+        holder.wait(timeout=HELPER_START_S)
+
+
+@pytest.mark.parametrize("extra", [(), ("--resume",), ("--force",)])
+def test_a_folder_in_use_by_a_live_run_is_refused(tmp_path, held, extra):
+    folder, pid = held
+    code, _, err = _run_cli(_quick(tmp_path, "busy", *extra))
+    assert code == 2
+    assert f"in use by another scabench run (pid {pid}" in err
+    assert (folder / "units").is_dir(), "--force did not delete the live run's folder"
+    assert json.loads((folder / LOCK_NAME).read_text())["pid"] == pid
+
+
+def test_the_lock_of_a_killed_run_is_taken_over_and_released(tmp_path):
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True,
+                          check=True)
+    (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": int(dead.stdout), "host": os.uname().nodename,
+                                                  "started": "earlier"}))
+    with FolderLock(tmp_path):
+        assert json.loads((tmp_path / LOCK_NAME).read_text())["pid"] == os.getpid()
+        with pytest.raises(FolderBusy, match=f"pid {os.getpid()}"):
+            FolderLock(tmp_path).acquire()
+    assert not (tmp_path / LOCK_NAME).exists()
+
+
+def test_out_pointing_at_a_file_is_a_usage_error(tmp_path):
+    target = tmp_path / "a_file"
+    target.write_text("not a folder")
+    code, _, err = _run_cli(_quick(target, "x"))
+    assert code == 2 and "is a file, not a folder" in err and "Traceback" not in err
+    assert target.read_text() == "not a folder"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write into a read-only folder")
+def test_a_read_only_out_is_refused_before_any_work(tmp_path):
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        code, _, err = _run_cli(_quick(folder, "x", "--resume"))
+    finally:
+        folder.chmod(0o700)
+    assert code == 2 and "is not writable" in err
