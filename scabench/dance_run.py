@@ -27,8 +27,13 @@ METRIC_KEYS = (
 
 
 def clip_label(clip: str) -> str:
-    """A short name for a shipped clip name or a BVH path."""
-    return Path(clip).stem if clip.endswith(".bvh") else clip
+    """A short folder name for a shipped clip name or a BVH path: the file name without a ``.bvh``
+    suffix (any case), characters other than letters, digits and ``-_.`` replaced by ``_``; never
+    empty, ``.`` or ``..``, so ``<out>/<label>`` is always inside ``<out>``."""
+    name = Path(clip).name
+    stem = name[:-4] if name.lower().endswith(".bvh") else name
+    safe = "".join(ch if ch.isascii() and (ch.isalnum() or ch in "-_.") else "_" for ch in stem).strip(".")
+    return safe or "clip"
 
 
 def _retarget(clip: str):

@@ -12,8 +12,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from clips import short_clip
 
 from scabench import cli
+from scabench.dance_run import clip_label
 from scabench.lock import LOCK_NAME, FolderBusy, FolderLock
 
 #: How long to wait for the lock-holding helper process to start (seconds); polled, generous.
@@ -99,3 +101,25 @@ def test_a_read_only_out_is_refused_before_any_work(tmp_path):
     finally:
         folder.chmod(0o700)
     assert code == 2 and "is not writable" in err
+
+
+@pytest.mark.parametrize("clip, label", [
+    ("../../walk30", "walk30"), ("x/walk.BVH", "walk"), ("a b/Tänzer.bvh", "T_nzer"), ("..", "clip"),
+    ("cmu_131_01_start_walk_stop", "cmu_131_01_start_walk_stop"),
+])
+def test_clip_labels_are_plain_folder_names(clip, label):
+    assert clip_label(clip) == label
+
+
+def test_dance_outputs_stay_under_out_whatever_the_clip_path(tmp_path, monkeypatch):
+    work = tmp_path / "work"
+    short_clip(20, work / "x" / "walk.BVH")
+    short_clip(20, tmp_path / "walk30")
+    monkeypatch.chdir(work)
+    for clip in ("x/walk.BVH", "../walk30"):
+        code, _, err = _run_cli(["dance", "--clip", clip, "--variants", "none", "--out", "out"])
+        assert code == 0, err
+    assert (work / "out" / "walk" / "exact" / "metrics.json").is_file()
+    assert (work / "out" / "walk30" / "exact" / "metrics.json").is_file()
+    assert sorted(p.name for p in work.iterdir()) == ["out", "x"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["walk30", "work"]

@@ -15,13 +15,11 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from clips import short_clip
 
 import scabench.units
 from scabench import cli
-from scabench.data import clip_path
 from scabench.units import Unit, run_units, unit_dependencies, unit_paths
-
-QUICK_CLIP = "cmu_131_01_start_walk_stop"
 
 
 def reading_unit(counter: str, source: str) -> pd.DataFrame:
@@ -157,20 +155,11 @@ def test_accuracy_with_a_changed_user_backend_is_recomputed(tmp_path, monkeypatc
     assert errors == pytest.approx([0.25, 0.5])
 
 
-def _short_clip(source: Path, frames: int, target: Path) -> None:
-    """The first ``frames`` frames of a BVH file."""
-    lines = source.read_text().splitlines()
-    motion = next(i for i, line in enumerate(lines) if line.strip().startswith("Frames:"))
-    head = lines[:motion] + [f"Frames: {frames}", lines[motion + 1]]
-    target.write_text("\n".join(head + lines[motion + 2:motion + 2 + frames]) + "\n")
-
-
 def test_dance_on_a_replaced_clip_is_recomputed(tmp_path):
-    source = clip_path(QUICK_CLIP)
     clip, out = tmp_path / "walk.bvh", tmp_path / "dance"
     seen = []
     for frames in (40, 30):
-        _short_clip(source, frames, clip)
+        short_clip(frames, clip)
         code, _, err = _run_cli(["dance", "--clip", str(clip), "--variants", "none", "--out", str(out)])
         assert code == 0, err
         seen.append(json.loads((out / "walk" / "exact" / "metrics.json").read_text())["frames"])
