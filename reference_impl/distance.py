@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._check import check_indices, check_packed, check_volumes
 from ._kernels import one_ellipsoid_block, pairs, segments
 from ._kernels.pairs import N_COLUMNS, batch_signed_distance, pairs_indexed
 from .result import DistanceResult
@@ -171,10 +172,13 @@ def signed_distance(A: Shape, B: Shape, *, parallel: bool = False) -> DistanceRe
 
 
 def signed_distance_packed(packed_a, packed_b):
-    """Exact signed distance of pre-packed batches (see :func:`pack`), skipping shape validation.
+    """Exact signed distance of pre-packed batches (see :func:`pack`).
 
-    For callers that build many small batches from trusted geometry (the dance runner evaluates
-    a posture's pairs thousands of times); everything else should use :func:`signed_distance`.
+    For callers that build many small batches from trusted geometry without building shapes (the
+    dance runner evaluates a posture's pairs thousands of times). The arrays' number, shapes, types
+    and lengths are checked; their rows are checked (finite, in the magnitude domain, positive
+    sizes, orthonormal rotations) when a distance comes out non-finite, so that a NaN or inf in the
+    input raises ``ValueError`` naming its row. Everything else should use :func:`signed_distance`.
 
     Parameters
     ----------
@@ -187,14 +191,19 @@ def signed_distance_packed(packed_a, packed_b):
     DistanceResult
         Arrays of shape (N,) and (N, 3).
     """
-    n = len(packed_a[0])
+    pA = check_packed("packed_a", packed_a, rows=False)
+    pB = check_packed("packed_b", packed_b, rows=False)
+    if len(pA[0]) != len(pB[0]):
+        raise ValueError(f"signed_distance_packed: mismatched batch sizes (A has N={len(pA[0])}, B has N={len(pB[0])})")
+    n = len(pA[0])
     dist = np.empty(n)
     pa = np.empty((n, 3))
     pb = np.empty((n, 3))
     normal = np.empty((n, 3))
-    pA = [np.ascontiguousarray(x) for x in packed_a]
-    pB = [np.ascontiguousarray(x) for x in packed_b]
     batch_signed_distance(*pA, *pB, dist, pa, pb, normal)
+    if not np.isfinite(dist).all():  # a bad row (NaN, inf, ...) shows here: say which one
+        check_packed("packed_a", pA)
+        check_packed("packed_b", pB)
     return DistanceResult(dist, pa, pb, normal)
 
 
@@ -238,7 +247,10 @@ def signed_distance_indexed(volumes: np.ndarray, ia, ib) -> DistanceResult:
     volumes : array, shape (V, 21)
         From :func:`pack_volumes` (or built the same way, e.g. from posed kinematics).
     ia, ib : int array-like, shape (P,)
-        Row indices of A and B of each pair.
+        Row indices of A and B of each pair (integers within ``0..V-1``; anything else raises
+        ``ValueError``). The volumes are trusted geometry; their rows are checked (finite, in the
+        magnitude domain, positive sizes, orthonormal rotations) when a distance comes out
+        non-finite, so that a NaN or inf raises ``ValueError`` naming its row.
 
     Returns
     -------
@@ -249,12 +261,14 @@ def signed_distance_indexed(volumes: np.ndarray, ia, ib) -> DistanceResult:
     V = np.ascontiguousarray(volumes, dtype=np.float64)
     if V.ndim != 2 or V.shape[1] != N_COLUMNS:
         raise ValueError(f"signed_distance_indexed: volumes must have shape (V, {N_COLUMNS}), got {V.shape}")
-    ia = np.ascontiguousarray(ia, dtype=np.int64)
-    ib = np.ascontiguousarray(ib, dtype=np.int64)
+    ia = check_indices("ia", ia)
+    ib = check_indices("ib", ib)
     if ia.ndim != 1 or ia.shape != ib.shape:
         raise ValueError(f"signed_distance_indexed: ia and ib must be 1-D of equal length, got {ia.shape}, {ib.shape}")
     out = np.empty((len(ia), 10))
     bad = pairs_indexed(V, ia, ib, out)
     if bad >= 0:
         raise ValueError(f"signed_distance_indexed: pair {bad} indexes ({ia[bad]}, {ib[bad]}) outside 0..{len(V) - 1}")
+    if not np.isfinite(out[:, 0]).all():  # a bad volume (NaN, inf, ...) shows here: say which one
+        check_volumes(V)
     return DistanceResult(out[:, 0], out[:, 4:7], out[:, 7:10], out[:, 1:4])

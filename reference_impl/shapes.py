@@ -2,7 +2,11 @@
 
 Each class holds a single shape or a batch of N shapes of the same kind. Arrays are stored
 with a leading batch dimension (a single shape has N = 1 and ``batched = False``); inputs are
-validated once here so that the kernels never see NaN, non-positive sizes or bad rotations.
+validated once here so that the kernels never see NaN, non-positive sizes, bad rotations or
+magnitudes outside the supported domain (coordinates and sizes at most ``MAX_LENGTH = 1e50``,
+sizes at least ``MIN_SIZE = 1e-50``; see :mod:`reference_impl._check`). A shape's arrays are
+read-only views of a private copy held in an immutable buffer: they cannot be made writeable, so a
+shape cannot change after it was validated.
 """
 
 from __future__ import annotations
@@ -22,9 +26,15 @@ class Shape:
 
     def __init__(self, arrays: dict[str, np.ndarray], batched: bool):
         for name, array in arrays.items():
-            array.setflags(write=False)
-            object.__setattr__(self, "_" + name, array)
+            # a private copy in an immutable buffer: no view of it can be made writeable again
+            array = np.asarray(array)
+            frozen = np.frombuffer(np.ascontiguousarray(array).tobytes(), dtype=array.dtype).reshape(array.shape)
+            object.__setattr__(self, "_" + name, frozen)
         object.__setattr__(self, "batched", batched)
+
+    def __reduce__(self):
+        # unpickled arrays would be writeable: rebuild through __init__ (immutable buffers again)
+        return _rebuild, (type(self), self.arrays(), self.batched)
 
     def __setattr__(self, name, value):
         raise AttributeError(f"{type(self).__name__} is immutable")
@@ -107,6 +117,12 @@ class Shape:
     def translated(self, offset) -> Shape:
         """The shape moved by ``offset`` (shape (3,))."""
         return self.transformed(translation=offset)
+
+
+def _rebuild(cls, arrays: dict, batched: bool) -> Shape:
+    new = object.__new__(cls)
+    Shape.__init__(new, arrays, batched)
+    return new
 
 
 class Sphere(Shape):
