@@ -6,6 +6,7 @@ Every loader calls :func:`read_toml` and then the ``check_*`` helpers with a dot
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import json
 import math
@@ -17,19 +18,51 @@ __all__ = ["read_toml", "content_hash", "Fields"]
 
 
 def read_toml(path: str | os.PathLike) -> dict:
-    """Parse a TOML file; syntax errors become ValueError naming the file (and tomllib's line)."""
+    """Parse a TOML file; every problem becomes a ValueError naming the file.
+
+    A missing or unreadable file, a file that is not UTF-8 text, a syntax error (with tomllib's
+    line), and values the case files never hold: dates and times, NaN and infinities (with the
+    dotted field path).
+    """
     path = Path(path)
     try:
         with path.open("rb") as fh:
-            return tomllib.load(fh)
+            content = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: invalid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a UTF-8 text file (undecodable byte at offset {exc.start})") from None
+    except IsADirectoryError:
+        raise ValueError(f"{path}: is a folder, expected a TOML file") from None
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    _check_values(content, str(path), "")
+    return content
+
+
+def _check_values(value, source: str, field: str) -> None:
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _check_values(item, source, f"{field}.{key}" if field else key)
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _check_values(item, source, f"{field}[{i}]")
+    elif isinstance(value, (datetime.date, datetime.time)):
+        raise ValueError(f"{source}: {field}: a TOML date or time is not a valid value here, got {value}")
+    elif isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{source}: {field}: expected a finite number, got {value!r}")
 
 
 def content_hash(content: dict) -> str:
     """sha256 (hex) of the canonical JSON of parsed content: sorted keys, no whitespace."""
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
     return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def _short(value) -> str:
+    """``repr`` of a value, cut short (a 300-digit integer is named, not printed whole)."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:20]}...({len(text)} characters)"
 
 
 class Fields:
@@ -68,17 +101,33 @@ class Fields:
             raise self.error(key, f"expected one of {', '.join(map(str, choices))}, got {value!r}")
         return value
 
-    def number(self, key: str, default=..., positive: bool = False, minimum=None) -> float:
+    def number(self, key: str, default=..., positive: bool = False, minimum=None, maximum=None) -> float:
         value = self.raw(key, default)
         if value is default and default is not ...:
             return value
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise self.error(key, f"expected a finite number, got {value!r}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or abs(value) > 1e300 \
+                or not math.isfinite(value):
+            raise self.error(key, f"expected a finite number, got {_short(value)}")
         if positive and value <= 0:
             raise self.error(key, f"must be > 0, got {value!r}")
         if minimum is not None and value < minimum:
             raise self.error(key, f"must be >= {minimum}, got {value!r}")
+        if maximum is not None and value > maximum:
+            raise self.error(key, f"must be <= {maximum}, got {value!r}")
         return float(value)
+
+    def integer(self, key: str, default=..., minimum: int | None = None, maximum: int | None = None) -> int:
+        """An integer (``2.9`` and ``true`` are refused, not truncated or read as 1)."""
+        value = self.raw(key, default)
+        if value is default and default is not ...:
+            return value
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"expected an integer, got {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.error(key, f"must be >= {minimum}, got {value!r}")
+        if maximum is not None and value > maximum:
+            raise self.error(key, f"must be <= {maximum}, got {_short(value)}")
+        return value
 
     def bool(self, key: str, default=...) -> bool:
         value = self.raw(key, default)

@@ -57,6 +57,10 @@ __all__ = [
 
 SCHEMA_VERSION = 1
 CATEGORIES = ("far", "near", "touching", "shallow", "deep")
+#: Bounds of the generator's fields: seeds are 63-bit, sizes body-like (metres).
+MAX_SEED = 2**63 - 1
+MAX_PER_CATEGORY = 100_000
+MAX_SIZE_M = 10.0
 REPO_ROOT = Path(__file__).resolve().parent.parent
 FAMILY_DIR = REPO_ROOT / "cases" / "families"
 FOUND_DIR = REPO_ROOT / "cases" / "found"
@@ -223,7 +227,7 @@ def load_family(path: str | Path) -> CaseFamily:
     top = Fields(content, source)
     top.unknown({"schema_version", "name", "pair", "description", "generator", "special"})
     version = top.raw("schema_version")
-    if version != SCHEMA_VERSION:
+    if isinstance(version, bool) or version != SCHEMA_VERSION:
         raise top.error("schema_version", f"unsupported version {version!r} (this scabench reads {SCHEMA_VERSION})")
     name = top.str("name")
     pair_list = top.list("pair", length=2)
@@ -233,14 +237,16 @@ def load_family(path: str | Path) -> CaseFamily:
     pair = (pair_list[0], pair_list[1])
     gen = top.table_("generator", default={})
     gen.unknown({"seed", "per_category", "categories", "size_min_m", "size_max_m"})
-    seed = int(gen.number("seed", default=0, minimum=0))
-    per_category = int(gen.number("per_category", default=0, minimum=0))
+    seed = gen.integer("seed", default=0, minimum=0, maximum=MAX_SEED)
+    per_category = gen.integer("per_category", default=0, minimum=0, maximum=MAX_PER_CATEGORY)
     categories = tuple(gen.list("categories", default=list(CATEGORIES)))
     for i, cat in enumerate(categories):
         if cat not in CATEGORIES:
             raise ValueError(f"{source}: generator.categories[{i}]: expected one of {', '.join(CATEGORIES)}, got {cat!r}")
-    size_min = gen.number("size_min_m", default=0.01, positive=True)
-    size_max = gen.number("size_max_m", default=0.5, positive=True)
+        if cat in categories[:i]:
+            raise ValueError(f"{source}: generator.categories[{i}]: {cat!r} is listed twice")
+    size_min = gen.number("size_min_m", default=0.01, positive=True, maximum=MAX_SIZE_M)
+    size_max = gen.number("size_max_m", default=0.5, positive=True, maximum=MAX_SIZE_M)
     if size_max < size_min:
         raise gen.error("size_max_m", f"must be >= size_min_m ({size_min})")
     specials = []
@@ -251,7 +257,7 @@ def load_family(path: str | Path) -> CaseFamily:
         b = shape_from_dict(item.raw("b"), source, f"special[{i}].b")
         if (a.kind, b.kind) != pair:
             raise item.error("a", f"shapes are {a.kind}-{b.kind} but the family's pair is {pair[0]}-{pair[1]}")
-        extra = dict(item.raw("found", default={}))
+        extra = dict(item.table_("found", default={}).table)
         specials.append(Case(f"{name}/special/{label}", name, pair, "special", a, b, extra))
     ids = [c.case_id for c in specials]
     if len(set(ids)) != len(ids):

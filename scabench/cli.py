@@ -9,6 +9,7 @@ Bad input ends with a one-line message naming the file and field, exit status 2.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import signal
@@ -41,6 +42,48 @@ DEFAULT_ACCURACY_BACKENDS = (
 )
 
 
+def _int_at_least(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {value}")
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
+
+
+_POSITIVE_INT = _int_at_least(1)
+_NON_NEGATIVE_INT = _int_at_least(0)
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _angle_deg(text: str) -> float:
+    value = _finite_float(text)
+    if not 0 < value <= 90:
+        raise argparse.ArgumentTypeError(f"expected an angle in degrees in (0, 90], got {text!r}")
+    return value
+
+
 def _add_accuracy(sub):
     p = sub.add_parser(
         "accuracy",
@@ -53,16 +96,17 @@ def _add_accuracy(sub):
     p.add_argument("--backends", nargs="+", metavar="NAME",
                    help="backend names, e.g. coal fcl-hull@fine package.module:factory (default: all built-in peers)")
     p.add_argument("--out", default="reports/accuracy", help="output folder (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=None, help="override the families' generator seeds")
-    p.add_argument("--per-category", type=int, default=None, help="generated pairs per distance category")
-    p.add_argument("--quick", action="store_true", help="3 pairs per category and the medium tessellation only (< 1 min)")
+    p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=None, help="override the families' generator seeds")
+    p.add_argument("--per-category", type=_NON_NEGATIVE_INT, default=None, help="generated pairs per distance category")
+    p.add_argument("--quick", action="store_true", help="3 pairs per category and, of the default backends, the "
+                   "medium tessellation only (< 1 min)")
     _add_call_limits(p)
     _add_execution(p)
     p.set_defaults(func=_cmd_accuracy)
 
 
 def _add_execution(p):
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--workers", type=_POSITIVE_INT, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the work units on a Dask distributed scheduler")
     p.add_argument("--no-resume", action="store_true", help="recompute units already finished in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -79,9 +123,10 @@ def _cmd_accuracy(args) -> int:
 
     check_call_timeout(args.call_timeout, "--call-timeout")
     check_call_timeout(args.warm_up_timeout, "--warm-up-timeout")
+    _check_writable(Path(args.out))
     families = load_families([Path(p) for p in args.cases] if args.cases else None)
     backends = list(args.backends or DEFAULT_ACCURACY_BACKENDS)
-    if args.quick:
+    if args.quick and not args.backends:  # backends named on the command line are kept
         backends = [b for b in backends if "@" not in b or b.endswith("@medium")]
     per_category = args.per_category if args.per_category is not None else (3 if args.quick else None)
     backends = ["reference"] + [b for b in backends if b != "reference"]
@@ -135,8 +180,8 @@ def _add_hunt(sub):
     p.add_argument("--backend", required=True, help="backend name or package.module:factory")
     p.add_argument("--pair", nargs="+", metavar="KIND-KIND",
                    help="pair types, e.g. capsule-elliptical_capsule (default: every pair the backend supports)")
-    p.add_argument("--budget", type=int, default=200, help="examples per pair type (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="hypothesis seed (default: %(default)s)")
+    p.add_argument("--budget", type=_POSITIVE_INT, default=200, help="examples per pair type (default: %(default)s)")
+    p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=0, help="hypothesis seed (default: %(default)s)")
     p.add_argument("--found-dir", default=None, help="where counterexamples go (default: cases/found)")
     p.add_argument("--no-save", action="store_true", help="do not write counterexamples")
     _add_time_limits(p, per_run="--time-limit", per_run_help="wall-clock budget of each pair type's hunt, search "
@@ -147,10 +192,10 @@ def _add_hunt(sub):
 def _add_call_limits(p, what="a backend query"):
     from .watchdog import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S
 
-    p.add_argument("--call-timeout", type=float, default=DEFAULT_CALL_TIMEOUT_S, metavar="SECONDS",
+    p.add_argument("--call-timeout", type=_positive_float, default=DEFAULT_CALL_TIMEOUT_S, metavar="SECONDS",
                    help=f"{what} still running after this long is abandoned and recorded as a "
                    "'timeout' finding; queries run in a watched worker process (default: %(default)s)")
-    p.add_argument("--warm-up-timeout", type=float, default=WARM_UP_TIMEOUT_S, metavar="SECONDS",
+    p.add_argument("--warm-up-timeout", type=_positive_float, default=WARM_UP_TIMEOUT_S, metavar="SECONDS",
                    help="the same for the first (warm-up) queries of each pair type (default: %(default)s)")
 
 
@@ -161,7 +206,7 @@ def _add_time_limits(p, per_run=None, per_run_help=""):
     p.add_argument("--in-process", action="store_true",
                    help="query the backend in this process: faster, but a query that never returns hangs the run")
     if per_run:
-        p.add_argument(per_run, type=float, default=DEFAULT_TIME_LIMIT_S, metavar="SECONDS", help=per_run_help)
+        p.add_argument(per_run, type=_positive_float, default=DEFAULT_TIME_LIMIT_S, metavar="SECONDS", help=per_run_help)
 
 
 def _parse_pairs(values):
@@ -230,11 +275,11 @@ def _add_properties(sub):
                    help="pair types, e.g. capsule-ellipsoid (default: all ten; unsupported ones are listed as such)")
     p.add_argument("--property", nargs="+", dest="properties", metavar="NAME", choices=PROPERTIES,
                    help=f"some of {', '.join(PROPERTIES)} (default: all)")
-    p.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
+    p.add_argument("--budget", type=_POSITIVE_INT, default=DEFAULT_BUDGET,
                    help="hypothesis examples per property and pair type (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="hypothesis seed (default: %(default)s)")
-    p.add_argument("--rtol", type=float, default=None, help="relative tolerance of distances")
-    p.add_argument("--witness-rtol", type=float, default=None, help="relative tolerance of directions")
+    p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=0, help="hypothesis seed (default: %(default)s)")
+    p.add_argument("--rtol", type=_positive_float, default=None, help="relative tolerance of distances")
+    p.add_argument("--witness-rtol", type=_positive_float, default=None, help="relative tolerance of directions")
     p.add_argument("--out", default=None, help="output folder (default: reports/properties/BACKEND)")
     p.add_argument("--found-dir", default=None, help="where counterexamples go (default: cases/found)")
     p.add_argument("--no-save", action="store_true", help="do not write counterexamples")
@@ -248,13 +293,14 @@ def _cmd_properties(args) -> int:
     from .properties import conformance_summary, run_properties
 
     _check_backends([args.backend], "--backend")
+    safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in args.backend)
+    out = Path(args.out) if args.out else Path("reports") / "properties" / safe
+    _check_writable(out)
     table = run_properties(args.backend, budget=args.budget, seed=args.seed,
                            pairs=[f"{a}-{b}" for a, b in _parse_pairs(args.pair)], found_dir=args.found_dir,
                            properties=args.properties, rtol=args.rtol, witness_rtol=args.witness_rtol,
                            save=not args.no_save, isolate=not args.in_process, call_timeout_s=args.call_timeout,
                            warm_up_timeout_s=args.warm_up_timeout, progress=not args.no_progress)
-    safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in args.backend)
-    out = Path(args.out) if args.out else Path("reports") / "properties" / safe
     atomic_write_csv(out / "properties.csv", table)
     summary = conformance_summary(table)
     atomic_write_json(out / "properties.json", {"backend": args.backend, "budget": args.budget, "seed": args.seed,
@@ -284,9 +330,15 @@ def _add_dance(sub):
                    help="collision model the avoidance reacts to (metrics always use the exact one)")
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), metavar="VARIANT",
                    help=f"some of {', '.join(VARIANTS)} (default: all)")
-    p.add_argument("--theta-col-deg", type=float, default=2.0, help="collision-avoidance angle (default: %(default)s)")
+    p.add_argument("--theta-col-deg", type=_angle_deg, default=2.0, help="collision-avoidance angle (default: %(default)s)")
     p.add_argument("--out", default="reports/dance", help="output folder (default: %(default)s)")
+    _add_offline(p)
     p.set_defaults(func=_cmd_dance)
+
+
+def _add_offline(p):
+    p.add_argument("--offline", action="store_true",
+                   help="never download a clip (same as SCABENCH_OFFLINE=1): one not found locally is an error")
 
 
 def _cmd_dance(args) -> int:
@@ -295,6 +347,7 @@ def _cmd_dance(args) -> int:
     from .dance import DanceConfig
     from .dance_run import run_dance
 
+    _check_writable(Path(args.out))
     metrics = run_dance(args.clip, args.model, args.variants, args.out,
                         DanceConfig(theta_col=float(np.deg2rad(args.theta_col_deg))))
     for name, row in metrics["variants"].items():
@@ -317,11 +370,12 @@ def _add_run(sub):
     p.add_argument("--out", default="reports", help="parent folder of the report (default: %(default)s)")
     p.add_argument("--name", default="latest", help="report name (default: %(default)s)")
     p.add_argument("--quick", action="store_true", help="a small smoke-test version of the suite")
-    p.add_argument("--seed", type=int, default=0, help="seed of the hunter and the performance batches")
+    p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=0, help="seed of the hunter and the performance batches")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run of the same name")
     p.add_argument("--force", action="store_true", help="replace an existing report of the same name")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--workers", type=_POSITIVE_INT, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _add_offline(p)
     p.set_defaults(func=_cmd_run)
 
 
@@ -330,6 +384,8 @@ def _cmd_run(args) -> int:
     from .report import REPORT_MARKERS, _check_name, _command, run_suite
 
     _check_name(args.name)
+    if not all(ch.isascii() and (ch.isalnum() or ch in "-_.") for ch in args.name):
+        raise ValueError(f"--name {args.name!r}: expected letters, digits, '-', '_' and '.' only, e.g. latest")
     folder = Path(args.out) / args.name
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"{folder}: exists and is not a folder")
@@ -405,11 +461,19 @@ def _on_sigterm(signum, frame):
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from .data import OFFLINE_ENV_VAR
+
+    offline_before = os.environ.get(OFFLINE_ENV_VAR)
+    if getattr(args, "offline", False):
+        os.environ[OFFLINE_ENV_VAR] = "1"
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() \
         else None
     try:
         return int(args.func(args) or 0)
     except (ValueError, ClipNotFoundError) as exc:
+        print(f"scabench: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file or folder that cannot be read or written
         print(f"scabench: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -421,6 +485,10 @@ def main(argv=None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if offline_before is None:
+            os.environ.pop(OFFLINE_ENV_VAR, None)
+        else:
+            os.environ[OFFLINE_ENV_VAR] = offline_before
 
 
 if __name__ == "__main__":

@@ -166,6 +166,15 @@ def local_data_dir() -> tuple[Path, str]:
     return REPO_ROOT.parent / "shared" / "data", "beside the checkout"
 
 
+#: Set to 1 (or pass ``--offline``) to never download: a clip not found locally is an error.
+OFFLINE_ENV_VAR = "SCABENCH_OFFLINE"
+
+
+def offline() -> bool:
+    """Whether downloads are switched off (``$SCABENCH_OFFLINE`` set to anything but "", 0 or false)."""
+    return os.environ.get(OFFLINE_ENV_VAR, "").strip().lower() not in ("", "0", "false", "no")
+
+
 def cache_dir() -> Path:
     """The user cache for downloaded clips, ``pooch.os_cache("scabench")``."""
     import pooch
@@ -246,7 +255,7 @@ def clip_path(
     registry : dict of str to ClipEntry, optional
         Default :func:`load_clip_registry` of ``cases/clips.toml``.
     download : bool
-        Fall back to downloading into the cache (default True).
+        Fall back to downloading into the cache (default True; never when :func:`offline`).
     cache : path-like, optional
         Download folder (default :func:`cache_dir`).
     downloader : callable, optional
@@ -266,6 +275,7 @@ def clip_path(
         If no copy exists and downloading is off or fails; lists every place tried.
     """
     registry = load_clip_registry() if registry is None else registry
+    download = download and not offline()
     if name not in registry:
         raise KeyError(f"unknown clip {name!r}; registered clips: {', '.join(registry)}")
     entry = registry[name]
@@ -281,7 +291,8 @@ def clip_path(
     if cached.is_file() and sha256_of(cached) == entry.sha256:
         return cached
     if not download:
-        raise ClipNotFoundError(f"clip {name} not found; looked in: " + "; ".join(tried) + " (downloading disabled)")
+        why = f"${OFFLINE_ENV_VAR} is set" if offline() else "downloading disabled"
+        raise ClipNotFoundError(f"clip {name} not found; looked in: " + "; ".join(tried) + f" ({why})")
     try:
         return _download(entry, cache, downloader)
     except Exception as exc:  # network, permissions, or pooch's own hash check

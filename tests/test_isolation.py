@@ -271,3 +271,15 @@ def test_sigterm_stops_the_watched_worker_and_removes_its_folder(plugin, tmp_pat
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+def test_a_plugin_found_in_the_working_directory_leaves_sys_path_as_it_was(tmp_path, monkeypatch):
+    from scabench.backends import get_backend
+
+    (tmp_path / "cwd_plugin.py").write_text(PLUGIN)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    monkeypatch.delitem(sys.modules, "cwd_plugin", raising=False)
+    before = list(sys.path)
+    assert get_backend("cwd_plugin:raises").name == "bad-raises"
+    assert sys.path == before
