@@ -136,8 +136,14 @@ def _cmd_accuracy(args) -> int:
         units += accuracy_units([fam], backends, fam.per_category if per_category is None else per_category, args.seed,
                                 args.call_timeout, args.warm_up_timeout)
     out = Path(args.out)
+    failures: list = []
     frames = run_units(units, out, resume=not args.no_resume, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.no_progress, description="accuracy")
+                       progress=not args.no_progress, description="accuracy", failures=failures)
+    for failure in failures:  # e.g. a built-in library that crashed its worker process
+        print(f"scabench: unit {failure.key} failed and is left out: {failure.error}", file=sys.stderr)
+    if not frames:
+        print("scabench: error: no accuracy unit finished", file=sys.stderr)
+        return 1
     rows = pd.concat(frames.values(), ignore_index=True)
     summary = summarize(rows)
     atomic_write_csv(out / "accuracy.csv", rows)
@@ -148,7 +154,7 @@ def _cmd_accuracy(args) -> int:
     })
     print(_format_summary(summary))
     print(f"\nwrote {out / 'accuracy.csv'} ({len(rows)} rows) and {out / 'accuracy_summary.csv'}")
-    return 0
+    return 1 if failures else 0
 
 
 def _format_summary(summary) -> str:

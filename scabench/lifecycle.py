@@ -3,7 +3,9 @@
 A worker (a unit pool's, a watched backend's) calls :func:`die_with_parent` first: on Linux the
 kernel sends it SIGKILL when its parent dies (``PR_SET_PDEATHSIG``), and on every platform a daemon
 thread checks once a second that the parent is still the one that started it, and exits otherwise.
-So a run killed with SIGKILL leaves no worker behind, even one stuck in a library call.
+So a run killed with SIGKILL leaves no worker behind, even one stuck in a library call. The worker
+also gets the default SIGTERM action back (the parent's handler unwinds the parent only) and no
+faulthandler dump (its crash is the parent's to report).
 
 Temporary folders are named ``<prefix><pid>-<random>``: :func:`make_temp_folder` removes those of
 processes that no longer exist before making its own, so a folder left by a killed run is removed
@@ -12,6 +14,7 @@ by the next one.
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import shutil
 import signal
@@ -49,6 +52,7 @@ def die_with_parent(parent_pid: int | None = None) -> None:
     """Make this process exit when ``parent_pid`` (default: its current parent) dies."""
     parent = os.getppid() if parent_pid is None else parent_pid
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler: terminate() must end a worker
+    faulthandler.disable()  # a worker's crash is the parent's finding, not a dump on the user's terminal
     if sys.platform.startswith("linux"):
         try:
             import ctypes

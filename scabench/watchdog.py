@@ -30,7 +30,6 @@ the next one.
 
 from __future__ import annotations
 
-import faulthandler
 import multiprocessing
 import os
 import pickle
@@ -225,7 +224,6 @@ def _worker(conn, stamp, path: str, call_timeout_s: float, warm_up_timeout_s: fl
     from .lifecycle import die_with_parent
 
     die_with_parent(parent)
-    faulthandler.disable()  # a crash is the parent's finding, not a dump on the user's terminal
     heartbeat = Heartbeat(stamp, path, call_timeout_s)
     backends: dict = {}
     warm: set = set()
@@ -400,7 +398,6 @@ def _query_worker(conn, backend_name: str, parent: int) -> None:
     from .lifecycle import die_with_parent
 
     die_with_parent(parent)
-    faulthandler.disable()  # a crash is the parent's finding, not a dump on the user's terminal
     backend = get_backend(backend_name)
     while True:
         task = conn.recv()

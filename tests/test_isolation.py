@@ -283,3 +283,21 @@ def test_a_plugin_found_in_the_working_directory_leaves_sys_path_as_it_was(tmp_p
     before = list(sys.path)
     assert get_backend("cwd_plugin:raises").name == "bad-raises"
     assert sys.path == before
+
+
+def crashing_unit(value: int) -> pd.DataFrame:
+    """A unit whose process dies (a library's segfault) for value 0."""
+    if value == 0:
+        os.kill(os.getpid(), signal.SIGSEGV)
+    return pd.DataFrame({"value": [value]})
+
+
+def test_a_unit_that_crashes_its_pool_worker_is_a_failure_not_an_exception(tmp_path):
+    from scabench.units import Unit, run_units
+
+    failures: list = []
+    units = [Unit("t", f"u{i}", crashing_unit, {"value": i}) for i in range(2)]
+    frames = run_units(units, tmp_path, workers=2, progress=False, failures=failures)
+    assert "u0" in {f.key for f in failures}
+    assert "u0" not in frames
+    assert all("BrokenProcessPool" in f.error or "terminated abruptly" in f.error for f in failures)
