@@ -352,8 +352,10 @@ def _cmd_dance(args) -> int:
 
     from .dance import DanceConfig
     from .dance_run import run_dance
+    from .data import resolve_clip
 
     _check_writable(Path(args.out))
+    resolve_clip(args.clip)  # a shipped clip's checksum is verified even when its units are reused
     metrics = run_dance(args.clip, args.model, args.variants, args.out,
                         DanceConfig(theta_col=float(np.deg2rad(args.theta_col_deg))))
     for name, row in metrics["variants"].items():

@@ -15,10 +15,11 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from clips import short_clip
+from clips import QUICK_CLIP, short_clip
 
 import scabench.units
 from scabench import cli
+from scabench.data import clip_path
 from scabench.units import Unit, run_units, unit_dependencies, unit_paths
 
 
@@ -164,3 +165,20 @@ def test_dance_on_a_replaced_clip_is_recomputed(tmp_path):
         assert code == 0, err
         seen.append(json.loads((out / "walk" / "exact" / "metrics.json").read_text())["frames"])
     assert seen == [40, 30]
+
+
+def test_a_damaged_shipped_clip_is_checked_again_when_its_units_are_reused(tmp_path, monkeypatch):
+    from scabench.data import load_clip_registry
+
+    entry = load_clip_registry()[QUICK_CLIP]
+    data = tmp_path / "data"
+    (data / entry.file).parent.mkdir(parents=True)
+    (data / entry.file).write_bytes(clip_path(QUICK_CLIP).read_bytes())
+    monkeypatch.setenv("SCABENCH_DATA", str(data))
+    args = ["dance", "--clip", QUICK_CLIP, "--variants", "none", "--out", str(tmp_path / "dance"), "--offline"]
+    code, _, err = _run_cli(args)
+    assert code == 0, err
+    with open(data / entry.file, "ab") as fh:
+        fh.write(b"0 0 0\n")
+    code, _, err = _run_cli(args)
+    assert code == 2 and "sha256" in err and str(data / entry.file) in err
