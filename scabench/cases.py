@@ -168,8 +168,9 @@ def _row(fields: Fields, row) -> list:
 
 
 def _number(fields: Fields, key: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise fields.error(key, f"expected numbers, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or abs(value) > 1e300:
+        text = repr(value)
+        raise fields.error(key, f"expected numbers, got {text if len(text) <= 40 else text[:20] + '...'}")
     return float(value)
 
 

@@ -78,6 +78,7 @@ def test_families_whose_names_differ_only_in_punctuation_keep_their_rows(tmp_pat
     ("schema_version = 1", "schema_version = true", "schema_version: unsupported version True"),
     ("per_category = 1", "per_category = 1\nsize_min_m = 1e6", "generator.size_min_m: must be <= 10.0"),
     ('radius = 0.05 }', 'radius = 0.05 }\nfound = 5', "special[0].found: expected a table, got int"),
+    ("center = [0.0, 0.0, 0.0]", "center = [" + "9" * 400 + ", 0.0, 0.0]", "special[0].a.center: expected numbers"),
     ('radius = 0.05 }', 'radius = 0.05 }\nfound = { x = nan }', "special[0].found.x: expected a finite number"),
 ])
 def test_bad_family_fields_are_named(tmp_path, old, new, message):
@@ -158,7 +159,7 @@ def test_offline_never_downloads(tmp_path, monkeypatch):
 # ---------------------------------------------------------------------------------------------
 
 TOML_VALUES = st.sampled_from(["nan", "inf", "-1", "0", "1e6", "2.9", "true", '"text"', "[]", "{}", "1979-05-27",
-                               "9" * 40, '["far", "far"]', "[1, 2]", '"sphere"', "-0.0", "1e-300", "{ x = 1 }"])
+                               "9" * 40, "9" * 400, '["far", "far"]', "[1, 2]", '"sphere"', "-0.0", "1e-300", "{ x = 1 }"])
 
 
 @st.composite
