@@ -9,7 +9,12 @@ Bad input ends with a one-line message naming the file and field, exit status 2.
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import shutil
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from .data import ClipNotFoundError
@@ -37,6 +42,48 @@ DEFAULT_ACCURACY_BACKENDS = (
 )
 
 
+def _int_at_least(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {value}")
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
+
+
+_POSITIVE_INT = _int_at_least(1)
+_NON_NEGATIVE_INT = _int_at_least(0)
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _angle_deg(text: str) -> float:
+    value = _finite_float(text)
+    if not 0 < value <= 90:
+        raise argparse.ArgumentTypeError(f"expected an angle in degrees in (0, 90], got {text!r}")
+    return value
+
+
 def _add_accuracy(sub):
     p = sub.add_parser(
         "accuracy",
@@ -49,15 +96,17 @@ def _add_accuracy(sub):
     p.add_argument("--backends", nargs="+", metavar="NAME",
                    help="backend names, e.g. coal fcl-hull@fine package.module:factory (default: all built-in peers)")
     p.add_argument("--out", default="reports/accuracy", help="output folder (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=None, help="override the families' generator seeds")
-    p.add_argument("--per-category", type=int, default=None, help="generated pairs per distance category")
-    p.add_argument("--quick", action="store_true", help="3 pairs per category and the medium tessellation only (< 1 min)")
+    p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=None, help="override the families' generator seeds")
+    p.add_argument("--per-category", type=_NON_NEGATIVE_INT, default=None, help="generated pairs per distance category")
+    p.add_argument("--quick", action="store_true", help="3 pairs per category and, of the default backends, the "
+                   "medium tessellation only (< 1 min)")
+    _add_call_limits(p)
     _add_execution(p)
     p.set_defaults(func=_cmd_accuracy)
 
 
 def _add_execution(p):
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--workers", type=_POSITIVE_INT, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the work units on a Dask distributed scheduler")
     p.add_argument("--no-resume", action="store_true", help="recompute units already finished in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -70,20 +119,31 @@ def _cmd_accuracy(args) -> int:
     from .atomic import atomic_write_csv, atomic_write_json
     from .cases import load_families
     from .units import run_units
+    from .watchdog import check_call_timeout
 
+    check_call_timeout(args.call_timeout, "--call-timeout")
+    check_call_timeout(args.warm_up_timeout, "--warm-up-timeout")
+    _check_writable(Path(args.out))
     families = load_families([Path(p) for p in args.cases] if args.cases else None)
     backends = list(args.backends or DEFAULT_ACCURACY_BACKENDS)
-    if args.quick:
+    if args.quick and not args.backends:  # backends named on the command line are kept
         backends = [b for b in backends if "@" not in b or b.endswith("@medium")]
     per_category = args.per_category if args.per_category is not None else (3 if args.quick else None)
     backends = ["reference"] + [b for b in backends if b != "reference"]
     _check_backends(backends)
     units = []
     for fam in families:
-        units += accuracy_units([fam], backends, fam.per_category if per_category is None else per_category, args.seed)
+        units += accuracy_units([fam], backends, fam.per_category if per_category is None else per_category, args.seed,
+                                args.call_timeout, args.warm_up_timeout)
     out = Path(args.out)
+    failures: list = []
     frames = run_units(units, out, resume=not args.no_resume, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.no_progress, description="accuracy")
+                       progress=not args.no_progress, description="accuracy", failures=failures)
+    for failure in failures:  # e.g. a built-in library that crashed its worker process
+        print(f"scabench: unit {failure.key} failed and is left out: {failure.error}", file=sys.stderr)
+    if not frames:
+        print("scabench: error: no accuracy unit finished", file=sys.stderr)
+        return 1
     rows = pd.concat(frames.values(), ignore_index=True)
     summary = summarize(rows)
     atomic_write_csv(out / "accuracy.csv", rows)
@@ -94,7 +154,7 @@ def _cmd_accuracy(args) -> int:
     })
     print(_format_summary(summary))
     print(f"\nwrote {out / 'accuracy.csv'} ({len(rows)} rows) and {out / 'accuracy_summary.csv'}")
-    return 0
+    return 1 if failures else 0
 
 
 def _format_summary(summary) -> str:
@@ -105,16 +165,14 @@ def _format_summary(summary) -> str:
     return table.to_string(float_format=lambda v: f"{v:.3g}")
 
 
-def _check_backends(names) -> None:
+def _check_backends(names, flag: str = "--backends") -> None:
     from .backends import BackendUnavailable, get_backend
 
     for name in names:
         try:
             get_backend(name)
-        except BackendUnavailable as exc:
-            raise SystemExit(f"scabench: {exc}") from None
-        except ValueError as exc:
-            raise SystemExit(f"scabench: --backends {name}: {exc}") from None
+        except (BackendUnavailable, ValueError) as exc:
+            raise ValueError(f"{flag} {name}: {exc}") from None
 
 
 def _add_hunt(sub):
@@ -128,8 +186,8 @@ def _add_hunt(sub):
     p.add_argument("--backend", required=True, help="backend name or package.module:factory")
     p.add_argument("--pair", nargs="+", metavar="KIND-KIND",
                    help="pair types, e.g. capsule-elliptical_capsule (default: every pair the backend supports)")
-    p.add_argument("--budget", type=int, default=200, help="examples per pair type (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="hypothesis seed (default: %(default)s)")
+    p.add_argument("--budget", type=_POSITIVE_INT, default=200, help="examples per pair type (default: %(default)s)")
+    p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=0, help="hypothesis seed (default: %(default)s)")
     p.add_argument("--found-dir", default=None, help="where counterexamples go (default: cases/found)")
     p.add_argument("--no-save", action="store_true", help="do not write counterexamples")
     _add_time_limits(p, per_run="--time-limit", per_run_help="wall-clock budget of each pair type's hunt, search "
@@ -137,17 +195,24 @@ def _add_hunt(sub):
     p.set_defaults(func=_cmd_hunt)
 
 
+def _add_call_limits(p, what="a backend query"):
+    from .watchdog import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S
+
+    p.add_argument("--call-timeout", type=_positive_float, default=DEFAULT_CALL_TIMEOUT_S, metavar="SECONDS",
+                   help=f"{what} still running after this long is abandoned and recorded as a "
+                   "'timeout' finding; queries run in a watched worker process (default: %(default)s)")
+    p.add_argument("--warm-up-timeout", type=_positive_float, default=WARM_UP_TIMEOUT_S, metavar="SECONDS",
+                   help="the same for the first (warm-up) queries of each pair type (default: %(default)s)")
+
+
 def _add_time_limits(p, per_run=None, per_run_help=""):
     from .hunt import DEFAULT_TIME_LIMIT_S
-    from .watchdog import DEFAULT_CALL_TIMEOUT_S
 
-    p.add_argument("--call-timeout", type=float, default=DEFAULT_CALL_TIMEOUT_S, metavar="SECONDS",
-                   help="a backend query still running after this long is abandoned and recorded as a "
-                   "'timeout' finding; queries run in a watched worker process (default: %(default)s)")
+    _add_call_limits(p)
     p.add_argument("--in-process", action="store_true",
                    help="query the backend in this process: faster, but a query that never returns hangs the run")
     if per_run:
-        p.add_argument(per_run, type=float, default=DEFAULT_TIME_LIMIT_S, metavar="SECONDS", help=per_run_help)
+        p.add_argument(per_run, type=_positive_float, default=DEFAULT_TIME_LIMIT_S, metavar="SECONDS", help=per_run_help)
 
 
 def _parse_pairs(values):
@@ -171,14 +236,14 @@ def _cmd_hunt(args) -> int:
     from .backends import get_backend
     from .hunt import hunt_pair
 
-    _check_backends([args.backend])
+    _check_backends([args.backend], "--backend")
     backend = get_backend(args.backend)
     pairs = [p for p in _parse_pairs(args.pair) if backend.supports(*p)]
     rows = []
     for pair in tqdm(pairs, desc=f"hunt {backend.name}", unit="pair", file=sys.stderr):
         result = hunt_pair(args.backend, pair, budget=args.budget, seed=args.seed, save=not args.no_save,
                            found_dir=args.found_dir, isolate=not args.in_process, call_timeout_s=args.call_timeout,
-                           time_limit_s=args.time_limit)
+                           time_limit_s=args.time_limit, warm_up_timeout_s=args.warm_up_timeout)
         rows.append(result.row())
     table = pd.DataFrame(rows)
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
@@ -216,11 +281,11 @@ def _add_properties(sub):
                    help="pair types, e.g. capsule-ellipsoid (default: all ten; unsupported ones are listed as such)")
     p.add_argument("--property", nargs="+", dest="properties", metavar="NAME", choices=PROPERTIES,
                    help=f"some of {', '.join(PROPERTIES)} (default: all)")
-    p.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
+    p.add_argument("--budget", type=_POSITIVE_INT, default=DEFAULT_BUDGET,
                    help="hypothesis examples per property and pair type (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="hypothesis seed (default: %(default)s)")
-    p.add_argument("--rtol", type=float, default=None, help="relative tolerance of distances")
-    p.add_argument("--witness-rtol", type=float, default=None, help="relative tolerance of directions")
+    p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=0, help="hypothesis seed (default: %(default)s)")
+    p.add_argument("--rtol", type=_positive_float, default=None, help="relative tolerance of distances")
+    p.add_argument("--witness-rtol", type=_positive_float, default=None, help="relative tolerance of directions")
     p.add_argument("--out", default=None, help="output folder (default: reports/properties/BACKEND)")
     p.add_argument("--found-dir", default=None, help="where counterexamples go (default: cases/found)")
     p.add_argument("--no-save", action="store_true", help="do not write counterexamples")
@@ -233,14 +298,15 @@ def _cmd_properties(args) -> int:
     from .atomic import atomic_write_csv, atomic_write_json
     from .properties import conformance_summary, run_properties
 
-    _check_backends([args.backend])
+    _check_backends([args.backend], "--backend")
+    safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in args.backend)
+    out = Path(args.out) if args.out else Path("reports") / "properties" / safe
+    _check_writable(out)
     table = run_properties(args.backend, budget=args.budget, seed=args.seed,
                            pairs=[f"{a}-{b}" for a, b in _parse_pairs(args.pair)], found_dir=args.found_dir,
                            properties=args.properties, rtol=args.rtol, witness_rtol=args.witness_rtol,
                            save=not args.no_save, isolate=not args.in_process, call_timeout_s=args.call_timeout,
-                           progress=not args.no_progress)
-    safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in args.backend)
-    out = Path(args.out) if args.out else Path("reports") / "properties" / safe
+                           warm_up_timeout_s=args.warm_up_timeout, progress=not args.no_progress)
     atomic_write_csv(out / "properties.csv", table)
     summary = conformance_summary(table)
     atomic_write_json(out / "properties.json", {"backend": args.backend, "budget": args.budget, "seed": args.seed,
@@ -277,9 +343,15 @@ def _add_dance(sub):
                    help="collision model the avoidance reacts to (metrics always use the exact one)")
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), metavar="VARIANT",
                    help=f"some of {', '.join(VARIANTS)} (default: all)")
-    p.add_argument("--theta-col-deg", type=float, default=2.0, help="collision-avoidance angle (default: %(default)s)")
+    p.add_argument("--theta-col-deg", type=_angle_deg, default=2.0, help="collision-avoidance angle (default: %(default)s)")
     p.add_argument("--out", default="reports/dance", help="output folder (default: %(default)s)")
+    _add_offline(p)
     p.set_defaults(func=_cmd_dance)
+
+
+def _add_offline(p):
+    p.add_argument("--offline", action="store_true",
+                   help="never download a clip (same as SCABENCH_OFFLINE=1): one not found locally is an error")
 
 
 def _cmd_dance(args) -> int:
@@ -287,7 +359,10 @@ def _cmd_dance(args) -> int:
 
     from .dance import DanceConfig
     from .dance_run import run_dance
+    from .data import resolve_clip
 
+    _check_writable(Path(args.out))
+    resolve_clip(args.clip)  # a shipped clip's checksum is verified even when its units are reused
     metrics = run_dance(args.clip, args.model, args.variants, args.out,
                         DanceConfig(theta_col=float(np.deg2rad(args.theta_col_deg))), skeleton_map=args.skeleton_map)
     for name, row in metrics["variants"].items():
@@ -315,21 +390,56 @@ def _add_run(sub):
     p.add_argument("--out", default="reports", help="parent folder of the report (default: %(default)s)")
     p.add_argument("--name", default="latest", help="report name (default: %(default)s)")
     p.add_argument("--quick", action="store_true", help="a small smoke-test version of the suite")
-    p.add_argument("--seed", type=int, default=0, help="seed of the hunter and the performance batches")
+    p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=0, help="seed of the hunter and the performance batches")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run of the same name")
     p.add_argument("--force", action="store_true", help="replace an existing report of the same name")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--workers", type=_POSITIVE_INT, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _add_offline(p)
     p.set_defaults(func=_cmd_run)
 
 
 def _cmd_run(args) -> int:
-    from .report import run_suite
+    from .lock import LOCK_NAME, FolderLock
+    from .report import REPORT_MARKERS, _check_name, _command, run_suite
 
-    out = run_suite(args.out, args.name, quick=args.quick, seed=args.seed, resume=args.resume, force=args.force,
-                    workers=args.workers, progress=not args.no_progress)
+    _check_name(args.name)
+    if not all(ch.isascii() and (ch.isalnum() or ch in "-_.") for ch in args.name):
+        raise ValueError(f"--name {args.name!r}: expected letters, digits, '-', '_' and '.' only, e.g. latest")
+    folder = Path(args.out) / args.name
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{folder}: exists and is not a folder")
+    _check_writable(Path(args.out))
+    with FolderLock(folder):
+        content = [p for p in folder.iterdir() if p.name != LOCK_NAME]
+        is_report = any((folder / marker).exists() for marker in REPORT_MARKERS)
+        if content and not is_report and (args.force or args.resume):
+            raise ValueError(f"{folder}: not a scabench report (none of {', '.join(REPORT_MARKERS)}); "
+                             f"--{'force' if args.force else 'resume'} does not touch it")
+        if content and not (args.force or args.resume):
+            raise ValueError(f"{folder}: a report of this name exists; pass --resume to continue it or --force to "
+                             "replace it")
+        if args.force:
+            for path in content:
+                shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
+        # the folder is vetted and holds only the lock: run_suite continues it (nothing to continue when fresh)
+        out = run_suite(args.out, args.name, quick=args.quick, seed=args.seed, resume=True, force=False,
+                        workers=args.workers, progress=not args.no_progress,
+                        argv=_command(args.out, args.name, args.quick, args.seed, args.resume, args.force,
+                                      args.workers))
     print(f"wrote {out / 'report.md'} and {out / 'report.html'}")
     return 0
+
+
+def _check_writable(folder: Path) -> None:
+    """A usage error, before any work, if ``folder`` (or its nearest existing parent) cannot be written."""
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise ValueError(f"--out {folder}: {probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {folder}: {probe} is not writable")
 
 
 def _cmd_backends(args) -> int:
@@ -359,17 +469,46 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``finally`` runs (workers stopped, locks and
+    temporary folders removed)."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from .data import OFFLINE_ENV_VAR
+
+    offline_before = os.environ.get(OFFLINE_ENV_VAR)
+    if getattr(args, "offline", False):
+        os.environ[OFFLINE_ENV_VAR] = "1"
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() \
+        else None
     try:
         return int(args.func(args) or 0)
     except (ValueError, ClipNotFoundError) as exc:
         print(f"scabench: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a file or folder that cannot be read or written
+        print(f"scabench: error: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("scabench: interrupted; finished units are kept, rerun the same command to resume", file=sys.stderr)
         return 130
+    except _Terminated:
+        print("scabench: terminated; finished units are kept, rerun the same command to resume", file=sys.stderr)
+        return 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+        if offline_before is None:
+            os.environ.pop(OFFLINE_ENV_VAR, None)
+        else:
+            os.environ[OFFLINE_ENV_VAR] = offline_before
 
 
 if __name__ == "__main__":
