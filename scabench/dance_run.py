@@ -43,11 +43,11 @@ _INTEGER_METRICS = ("frames_in_collision", "correction_events", "correction_step
 
 
 def clip_label(clip: str) -> str:
-    """A short folder name for a shipped clip name or a BVH path: the file name without a ``.bvh``
-    suffix (any case), characters other than letters, digits and ``-_.`` replaced by ``_``; never
-    empty, ``.`` or ``..``, so ``<out>/<label>`` is always inside ``<out>``."""
+    """A short folder name for a shipped clip name, a BVH path or a landmark file: the file name without
+    a ``.bvh``, ``.csv`` or ``.npz`` suffix (any case), characters other than letters, digits and ``-_.``
+    replaced by ``_``; never empty, ``.`` or ``..``, so ``<out>/<label>`` is always inside ``<out>``."""
     name = Path(clip).name
-    stem = name[:-4] if name.lower().endswith(".bvh") else name
+    stem = name[:-4] if name.lower().endswith((".bvh", ".csv", ".npz")) else name
     safe = "".join(ch if ch.isascii() and (ch.isalnum() or ch in "-_.") else "_" for ch in stem).strip(".")
     return safe or "clip"
 

@@ -182,14 +182,14 @@ def test_rotated_rest_frames_with_a_landmark_only_map_give_the_same_angles(model
 
 def test_dance_cli_takes_a_skeleton_map(model, shipped_clip, tmp_path, capsys):
     clip = _excerpt(shipped_clip, frames=slice(0, 60))
-    bvh = _write_bvh(_rest_frames_rotated(clip), tmp_path / "rest_rotated.bvh")
+    bvh = _write_bvh(_rest_frames_rotated(clip), tmp_path / "Rest Rotated.BVH")
     smap = _landmark_only_map(tmp_path, "cmu_3dsmax")
     code = main(["dance", "--clip", str(bvh), "--skeleton-map", str(smap), "--variants", "none",
                  "--out", str(tmp_path / "out")])
     assert code == 0
     out = capsys.readouterr().out
     assert "retargeting:" in out and "metrics.json" in out
-    metrics = next((tmp_path / "out").rglob("metrics.json"))
+    metrics = tmp_path / "out" / "Rest_Rotated" / "exact" / "metrics.json"
     data = json.loads(metrics.read_text())
     assert data["continuity"]["skeleton_map"] == "landmarks_only"
     assert {"max_joint_step_rad", "wrist_error_rms_m", "elbow_error_rms_m"} <= set(data["variants"]["none"])
@@ -221,6 +221,9 @@ def test_landmark_files_replay_without_a_bvh(model, shipped_clip, tmp_path, suff
     from_bvh = retarget(clip, model, smap)
     assert from_file.clip_name == "markers" and from_file.fps == clip.fps
     np.testing.assert_allclose(from_file.q, from_bvh.q, atol=1e-6)
+    if suffix == ".npz":
+        assert main(["dance", "--clip", str(path), "--variants", "none", "--out", str(tmp_path / "out")]) == 0
+        assert (tmp_path / "out" / "markers" / "exact" / "metrics.json").is_file()
 
 
 def test_landmark_file_errors_name_the_file_and_line(tmp_path, shipped_clip):
