@@ -210,7 +210,7 @@ TARGETS = (
      "seconds_min"),
     ("full dance, 3602 frames, exact model, variant avoid+join", "test_dance_full_clip[avoid+join]", 2.0, "s",
      "seconds_min"),
-    ("full dance, 3602 frames, exact model, variant ours", "test_dance_full_clip[ours]", 2.0, "s",
+    ("full dance, 3602 frames, exact model, variant iterate+smooth_join", "test_dance_full_clip[iterate+smooth_join]", 2.0, "s",
      "seconds_min"),
     ("all collision pairs of one posture, one call", "test_posture_one_call", 20.0, "us", "us_per_posture_min"),
 )

@@ -114,14 +114,14 @@ def test_targets_table_fills_the_issue_rows(tmp_path):
     path.write_text(json.dumps({"benchmarks": [
         {"name": "test_exact_batch[capsule-capsule]", "fullname": "x",
          "extra_info": {"ns_per_pair_min": 18.0, "coal_ns_per_call": 1200.0, "ratio_to_coal": 0.015}},
-        {"name": "test_dance_full_clip[ours]", "fullname": "y", "extra_info": {"seconds_min": 2.5}},
+        {"name": "test_dance_full_clip[iterate+smooth_join]", "fullname": "y", "extra_info": {"seconds_min": 2.5}},
         {"name": "test_posture_one_call", "fullname": "z", "extra_info": {"us_per_posture_min": 5.0}},
     ]}))
     table = benchcheck.targets_table(path)
     rows = {r.benchmark: r for r in table.itertuples()}
-    assert set(rows) == {"test_exact_batch[capsule-capsule]", "test_dance_full_clip[ours]", "test_posture_one_call"}
+    assert set(rows) == {"test_exact_batch[capsule-capsule]", "test_dance_full_clip[iterate+smooth_join]", "test_posture_one_call"}
     assert rows["test_exact_batch[capsule-capsule]"].met and rows["test_exact_batch[capsule-capsule]"].target == "<= 20 ns/pair"
-    assert not rows["test_dance_full_clip[ours]"].met and rows["test_dance_full_clip[ours]"].unit == "s"
+    assert not rows["test_dance_full_clip[iterate+smooth_join]"].met and rows["test_dance_full_clip[iterate+smooth_join]"].unit == "s"
     assert rows["test_posture_one_call"].met
 
 

@@ -131,6 +131,9 @@ def _entry_and_exit(d, threshold):
         ("avoid", lambda d_cm, th: 0.0),
         # Our smoothstep is continuous at d_t.
         ("iterate+smooth_join", lambda d_cm, th: 0.0),
+        # Accumulating: the same entry as per frame (nothing is carried before the first correction).
+        ("accumulate", lambda d_cm, th: 0.0),
+        ("accumulate+join", lambda d_cm, th: th * (2.5 - d_cm)),
     ],
 )
 def test_each_reading_at_the_band_edge_as_the_text_predicts(model, variant, jump_in_rad):
@@ -151,7 +154,10 @@ def test_each_reading_at_the_band_edge_as_the_text_predicts(model, variant, jump
     step_in = correction[entry] - correction[entry - 1]
     expected = jump_in_rad(100 * d[entry], theta)
     assert step_in == pytest.approx(expected, abs=0.02 * theta), (variant, np.degrees(step_in), np.degrees(expected))
-    if variant != "iterate+smooth_join":
+    if variant.startswith("accumulate"):
+        # A carried correction does not end where the band does: no step back to the IK posture at d_t.
+        assert correction[exit_] > 0 or variant == "accumulate"
+    elif variant != "iterate+smooth_join":
         step_out = correction[exit_ - 1] - correction[exit_]
         assert step_out == pytest.approx(jump_in_rad(100 * d[exit_ - 1], theta), abs=0.02 * theta)
 

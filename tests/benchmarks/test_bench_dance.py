@@ -26,7 +26,7 @@ def retargeted():
     return _retarget(CLIP)
 
 
-@pytest.mark.parametrize("variant", ["avoid", "avoid+join", "ours"])
+@pytest.mark.parametrize("variant", ["avoid", "avoid+join", "iterate+smooth_join"])
 def test_dance_full_clip(benchmark, retargeted, posture, variant):
     from scabench.dance import correct_trajectory
 
