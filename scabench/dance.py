@@ -517,7 +517,9 @@ def correct_trajectory(model, q_ik: np.ndarray, variant: str, collision_model: s
             start = model.clip_to_limits(q_out[t - 1] + (q_ik[t] - q_ik[t - 1]))
         carried = reading.accumulate and t > 0 and np.any(start != q_ik[t])
         if carried:
-            d, p1, p2, n12 = ev.evaluate(volume_poses(model, start))
+            d, p1, p2, n12 = (np.full(x.shape, np.inf if x.ndim == 1 else 0.0) for x in
+                              (d_all[t], p1_all[t], p2_all[t], n_all[t]))
+            d[rows], p1[rows], p2[rows], n12[rows] = ev.evaluate(volume_poses(model, start), rows)
         elif active[t]:
             d, p1, p2, n12 = d_all[t], p1_all[t], p2_all[t], n_all[t]
         else:

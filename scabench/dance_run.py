@@ -129,7 +129,7 @@ def series_name(variant: str, scope: str) -> str:
 
 def dance_unit(clip: str, collision_model: str, variant: str, series_dir: str | None = None,
                config: dict | None = None, skeleton_map: str | None = None, scopes=SCOPES,
-               thetas_deg=None, series_scopes=None) -> pd.DataFrame:
+               thetas_deg=None, series_scopes=None, sweep_scopes=None) -> pd.DataFrame:
     """One (clip, collision model, variant): a metrics row per scope and theta_col; optionally the series.
 
     Parameters
@@ -151,6 +151,8 @@ def dance_unit(clip: str, collision_model: str, variant: str, series_dir: str | 
         Of :data:`scabench.dance.SCOPES`.
     thetas_deg : sequence of float, optional
         theta_col values to run (default: ``config``'s).
+    sweep_scopes : sequence of str, optional
+        Scopes that run every value of ``thetas_deg`` (default: all); the others run ``config``'s alone.
     series_scopes : sequence of str, optional
         Scopes whose series are written (default: all of ``scopes``).
     """
@@ -160,7 +162,7 @@ def dance_unit(clip: str, collision_model: str, variant: str, series_dir: str | 
     model, r = _retarget(clip, skeleton_map)
     rows = []
     for scope in scopes:
-        for theta in thetas:
+        for theta in (thetas if sweep_scopes is None or scope in sweep_scopes else [base_theta]):
             run_cfg = dataclasses.replace(cfg, theta_col=float(np.radians(theta)))
             t0 = time.perf_counter()
             q = correct_trajectory(model, r.q, variant, collision_model, run_cfg, scope=scope)

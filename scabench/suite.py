@@ -199,7 +199,7 @@ def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list)
                     "clip": clip, "collision_model": model, "variant": v,
                     "series_dir": str(out / "dance" / label / model),
                     "thetas_deg": [2.0] if v == "none" else thetas,
-                    "series_scopes": ["arms_torso"]}))
+                    "series_scopes": ["arms_torso"], "sweep_scopes": ["arms_torso"]}))
     plan["continuity"] = [Unit("continuity", clip_label(clip), continuity_unit, {"clip": clip}) for clip in clips]
     plan["perf"].append(Unit("perf", "kernels", perf_unit, {"pairs": options.perf_pairs, "seed": options.seed}))
     return plan

@@ -77,22 +77,44 @@ def volume_poses(model: Humanoid, q) -> VolumePoses:
         ``center`` of shape (V, 3) or (T, V, 3), ``rotation`` (V, 3, 3) or (T, V, 3, 3).
     """
     frames = forward_kinematics(model, q)
-    body = np.array([model.body_index(v.body) for v in model.volumes])
-    local_c = np.array([v.center for v in model.volumes])
-    local_R = np.array([v.rotation for v in model.volumes])
-    Rb = frames.rotations[..., body, :, :]
-    pb = frames.positions[..., body, :]
-    center = pb + (Rb @ local_c[:, :, None])[..., 0]
-    rotation = Rb @ local_R
+    static = _static_arrays(model)
+    Rb = frames.rotations[..., static["body"], :, :]
+    pb = frames.positions[..., static["body"], :]
+    center = pb + (Rb @ static["local_c"][:, :, None])[..., 0]
+    rotation = Rb @ static["local_R"]
     return VolumePoses(
         names=model.volume_names,
-        kinds=tuple(v.kind for v in model.volumes),
+        kinds=static["kinds"],
         center=center,
         rotation=rotation,
-        semi_axes=np.array([v.semi_axes for v in model.volumes]),
-        half_length=np.array([v.half_length for v in model.volumes]),
-        radius=np.array([v.radius for v in model.volumes]),
+        semi_axes=static["semi_axes"],
+        half_length=static["half_length"],
+        radius=static["radius"],
     )
+
+
+_STATIC: dict = {}
+
+
+def _static_arrays(model: Humanoid) -> dict:
+    """The posture-independent arrays of a model's volumes, built once per model (read-only)."""
+    key = (id(model), model.content_hash)
+    if key not in _STATIC:
+        arrays = {
+            "body": np.array([model.body_index(v.body) for v in model.volumes]),
+            "local_c": np.array([v.center for v in model.volumes]),
+            "local_R": np.array([v.rotation for v in model.volumes]),
+            "semi_axes": np.array([v.semi_axes for v in model.volumes]),
+            "half_length": np.array([v.half_length for v in model.volumes]),
+            "radius": np.array([v.radius for v in model.volumes]),
+        }
+        for a in arrays.values():
+            a.setflags(write=False)
+        arrays["kinds"] = tuple(v.kind for v in model.volumes)
+        if len(_STATIC) > 8:
+            _STATIC.clear()
+        _STATIC[key] = arrays
+    return _STATIC[key]
 
 
 def collision_pairs(model: Humanoid) -> tuple[np.ndarray, tuple]:
