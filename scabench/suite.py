@@ -197,7 +197,8 @@ def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list)
                 label = clip_label(clip)
                 plan["dance"].append(Unit("dance", f"{label}__{model}__{v}", dance_unit, {
                     "clip": clip, "collision_model": model, "variant": v,
-                    "series_dir": str(out / "dance" / label / model),
+                    # The figures read the exact model's series; the paper model's would only add megabytes.
+                    "series_dir": str(out / "dance" / label / model) if model == "exact" else None,
                     "thetas_deg": [2.0] if v == "none" else thetas,
                     "series_scopes": ["arms_torso"], "sweep_scopes": ["arms_torso"]}))
     plan["continuity"] = [Unit("continuity", clip_label(clip), continuity_unit, {"clip": clip}) for clip in clips]
