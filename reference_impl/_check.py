@@ -5,7 +5,7 @@ return float64 arrays with a leading batch dimension and raise :class:`ValueErro
 field and the offending value. Kernels behind the boundary assume valid input.
 
 Magnitude domain: every coordinate and size (metres, or any unit) is at most :data:`MAX_LENGTH` in
-magnitude and every radius, semi-axis and non-zero half-length at least :data:`MIN_SIZE`. Within it
+magnitude and every radius and semi-axis at least :data:`MIN_SIZE`. Within it
 the kernels' squares and products neither overflow nor underflow (they are exact to rounding at
 both ends); beyond it a result could be ``inf`` or lose its sign, so such input is refused.
 """
@@ -28,7 +28,7 @@ __all__ = [
 
 #: Largest magnitude of a coordinate or size accepted.
 MAX_LENGTH = 1e50
-#: Smallest radius, semi-axis or non-zero half-length accepted.
+#: Smallest radius or semi-axis accepted.
 MIN_SIZE = 1e-50
 
 
@@ -113,7 +113,8 @@ def check_scalars(name: str, value, *, positive: bool, allow_zero: bool = False)
         if np.any(bad):
             rule = ">= 0" if allow_zero else "> 0"
             raise ValueError(f"{name}: must be {rule}, got {_describe(out[bad][0])}")
-        _check_size(name, out)
+        if not allow_zero:  # a radius; a tiny half-length is a capsule of (almost) zero length, which is fine
+            _check_size(name, out)
     _check_magnitude(name, out)
     return out, batched
 

@@ -4,7 +4,7 @@ Each class holds a single shape or a batch of N shapes of the same kind. Arrays 
 with a leading batch dimension (a single shape has N = 1 and ``batched = False``); inputs are
 validated once here so that the kernels never see NaN, non-positive sizes, bad rotations or
 magnitudes outside the supported domain (coordinates and sizes at most ``MAX_LENGTH = 1e50``,
-sizes at least ``MIN_SIZE = 1e-50``; see :mod:`reference_impl._check`). A shape's arrays are
+radii and semi-axes at least ``MIN_SIZE = 1e-50``; see :mod:`reference_impl._check`). A shape's arrays are
 read-only views of a private copy held in an immutable buffer: they cannot be made writeable, so a
 shape cannot change after it was validated.
 """

@@ -484,6 +484,10 @@ def main(argv=None) -> int:
     except OSError as exc:  # a file or folder that cannot be read or written
         print(f"scabench: error: {exc}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print("scabench: error: out of memory (an input file that declares more data than it can hold?)",
+              file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("scabench: interrupted; finished units are kept, rerun the same command to resume", file=sys.stderr)
         return 130

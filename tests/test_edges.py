@@ -79,7 +79,8 @@ def test_distances_scale_exactly_at_the_ends_of_the_domain(kinds, scale):
     (lambda: ri.Ellipsoid(np.zeros(3), np.eye(3), [1e200, 1e200, 1e200]), "semi_axes"),
     (lambda: ri.Sphere(np.zeros(3), 1e-200), "radius"),
     (lambda: ri.Capsule(np.zeros(3), [0.0, 0.0, 1e60], 0.1), "b"),
-    (lambda: ri.EllipticalCapsule(np.zeros(3), np.eye(3), [0.1, 0.1, 0.1], 1e-60), "half_length"),
+    (lambda: ri.EllipticalCapsule(np.zeros(3), np.eye(3), [0.1, 0.1, 1e-60], 0.1), "semi_axes"),
+    (lambda: ri.EllipticalCapsule(np.zeros(3), np.eye(3), [0.1, 0.1, 0.1], 1e60), "half_length"),
 ])
 def test_magnitudes_outside_the_domain_are_refused(build, field):
     with pytest.raises(ValueError, match=f"^{field}: .*outside the supported domain"):

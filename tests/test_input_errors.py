@@ -112,6 +112,7 @@ def test_a_missing_or_folder_cases_argument_is_named(tmp_path, target, message):
     (["accuracy", "--workers", "0"], "argument --workers: expected an integer >= 1, got 0"),
     (["accuracy", "--per-category", "-5"], "argument --per-category: expected an integer >= 0, got -5"),
     (["accuracy", "--call-timeout", "nan"], "argument --call-timeout: expected a finite number"),
+    (["accuracy", "--call-timeout", "0"], "argument --call-timeout: expected a positive number"),
     (["dance", "--clip", "x", "--theta-col-deg", "-10"], "argument --theta-col-deg: expected an angle in degrees"),
     (["dance", "--clip", "x", "--theta-col-deg", "nan"], "argument --theta-col-deg: expected a finite number"),
     (["hunt", "--backend", "fcl", "--budget", "0"], "argument --budget: expected an integer >= 1"),

@@ -174,11 +174,6 @@ def test_properties_record_a_failing_backend_as_a_failed_property(plugin, tmp_pa
     assert list(table.status) == [status]
 
 
-def test_a_non_positive_call_timeout_is_a_usage_error(tmp_path):
-    code, _, err = _run_cli(["accuracy", "--call-timeout", "0", "--out", str(tmp_path)])
-    assert code == 2 and "--call-timeout" in err
-
-
 def test_temp_folders_of_dead_processes_are_removed(tmp_path):
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True, check=True)
