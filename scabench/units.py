@@ -8,7 +8,7 @@ an existing file outside the output folder), the versions of the package and of 
 libraries, a hash of the package's sources and model files, and a hash of the module of every user
 backend (``package.module:factory``) among its arguments. A unit is reused only while all of these
 are unchanged; an interrupted run resumed with the same inputs recomputes nothing finished and
-duplicates no row. Reused units and their keys are listed in ``<out>/units/reused.json``. Units run serially, on a local process pool
+duplicates no row. Reused units and their keys are listed in ``<out>/units/reused.jsonl``. Units run serially, on a local process pool
 (the default) or on a Dask distributed cluster (``scheduler="tcp://..."``); the numbers are the
 same whichever ran them, because each unit is deterministic apart from its timing columns.
 """
@@ -89,6 +89,8 @@ VERSIONED_DISTRIBUTIONS = ("scabench", "numpy", "numba", "pandas", "hypothesis",
 _PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 #: The code and model files every unit depends on (relative to the repository root; folders recursively).
 SOURCE_FILES = ("scabench", "reference_impl", "cases/humanoid.toml", "cases/clips.toml", "cases/skeleton_maps")
+#: The log of reused units under ``units/`` (see :func:`run_units`).
+REUSED_LOG = "reused.jsonl"
 _USER_BACKEND = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 
 
@@ -227,18 +229,16 @@ def _store(out_dir: Path, unit: Unit, frame: pd.DataFrame, deps: dict) -> None:
                                "rows": len(frame), "dependencies": deps})
 
 
-def _record_reused(out_dir: Path, kind_units: dict, reused: list) -> None:
-    """``units/reused.json``: per kind, the keys and fingerprints of the units this run reused."""
-    path = out_dir / "units" / "reused.json"
+def _record_reused(out_dir: Path, kinds: set, reused: list) -> None:
+    """``units/reused.jsonl``: one JSON line (kind, key, fingerprint) per unit this run reused; a run
+    of some kinds replaces their lines. Not a ``.json`` file: those under ``units/`` are unit records."""
+    path = out_dir / "units" / REUSED_LOG
     try:
-        log = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        log = {}
-    if not isinstance(log, dict):
-        log = {}
-    for kind in kind_units:
-        log[kind] = [r for r in reused if r["kind"] == kind]
-    atomic_write_text(path, json.dumps(log, indent=2, sort_keys=True) + "\n")
+        kept = [line for line in path.read_text().splitlines() if json.loads(line).get("kind") not in kinds]
+    except (OSError, ValueError, AttributeError):
+        kept = []
+    lines = kept + [json.dumps(r, sort_keys=True) for r in reused]
+    atomic_write_text(path, "".join(f"{line}\n" for line in lines))
 
 
 def _run_unit(unit: Unit) -> pd.DataFrame:
@@ -266,7 +266,7 @@ def run_units(
         Root of the run's output; unit files go under ``units/``.
     resume : bool
         Reuse units already stored with the same fingerprint (see :func:`unit_dependencies`); the
-        reused ones are listed in ``units/reused.json``.
+        reused ones are listed in ``units/reused.jsonl``.
     workers : int, optional
         Local processes (default: the machine's core count; 1 runs in this process).
     scheduler : str, optional

@@ -2,7 +2,7 @@
 
 A unit reused after any of these changed would put stale numbers in a report; each test changes one
 of them between two runs into the same folder and checks the unit is computed again (and that an
-unchanged unit is reused and listed in ``units/reused.json``).
+unchanged unit is reused and listed in ``units/reused.jsonl``).
 """
 
 from __future__ import annotations
@@ -46,6 +46,10 @@ def _runs(counter: Path) -> int:
     return len(counter.read_text().split()) if counter.exists() else 0
 
 
+def _reused(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "units" / "reused.jsonl").read_text().splitlines()]
+
+
 def test_a_changed_input_file_is_recomputed_and_an_unchanged_one_reused(tmp_path):
     (counter, out), source = _folders(tmp_path), tmp_path / "value.txt"
     source.write_text("1.5")
@@ -53,12 +57,11 @@ def test_a_changed_input_file_is_recomputed_and_an_unchanged_one_reused(tmp_path
     assert run_units(units, out, workers=1, progress=False)["u"]["value"][0] == 1.5
     assert run_units(units, out, workers=1, progress=False)["u"]["value"][0] == 1.5
     assert _runs(counter) == 1
-    reused = json.loads((out / "units" / "reused.json").read_text())
-    assert [r["key"] for r in reused["test"]] == ["u"]
+    assert [r["key"] for r in _reused(out)] == ["u"]
     source.write_text("2.5")  # same path, other content
     assert run_units(units, out, workers=1, progress=False)["u"]["value"][0] == 2.5
     assert _runs(counter) == 2
-    assert json.loads((out / "units" / "reused.json").read_text())["test"] == []
+    assert _reused(out) == []
     record = json.loads(unit_paths(out, units[0])[1].read_text())
     assert record["dependencies"]["inputs"] == {str(source): scabench.units.file_sha256(source)}
 
