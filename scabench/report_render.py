@@ -18,7 +18,8 @@ MAIN_CLIP = "cmu_94_01_indian_dance"
 
 
 def markdown_table(frame: pd.DataFrame, floatfmt: str = "{:.3g}") -> str:
-    """A GitHub markdown table (no extra dependency)."""
+    """A GitHub markdown table (no extra dependency); cell text is HTML-escaped, so a path or a name
+    holding ``<`` or ``&`` cannot inject markup into the rendered page."""
     if frame is None or len(frame) == 0:
         return "_no rows_\n"
     cols = list(frame.columns)
@@ -26,7 +27,7 @@ def markdown_table(frame: pd.DataFrame, floatfmt: str = "{:.3g}") -> str:
     def cell(v):
         if isinstance(v, (float, np.floating)):
             return "" if np.isnan(v) else floatfmt.format(v)
-        return str(v).replace("|", "\\|")
+        return html.escape(str(v), quote=False).replace("|", "\\|")
 
     lines = ["| " + " | ".join(map(str, cols)) + " |", "|" + "---|" * len(cols)]
     for _, row in frame.iterrows():

@@ -41,6 +41,8 @@ _VALID_CHANNELS = _POSITION_CHANNELS + _ROTATION_CHANNELS
 # Frame Time is usually written with 7 significant digits (.0083333 for 120 fps); a rate within this
 # relative distance of an integer is taken to be that integer.
 _RATE_SNAP_RTOL = 1e-4
+#: Accepted Frame Time, seconds: 10 kHz to 0.1 Hz (a 1e-320 or 1e300 s frame is a broken file).
+_FRAME_TIME_RANGE_S = (1e-4, 10.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -323,8 +325,9 @@ def parse_bvh(text: str, name: str = "clip", source: str = "<string>") -> BvhCli
     if len(tokens) != 3 or tokens[:2] != ["Frame", "Time:"]:
         raise cur.error(f"expected 'Frame Time: <seconds>', got {' '.join(tokens)!r}", lineno)
     frame_time = _parse_float(cur, tokens[2], "Frame Time", lineno)
-    if frame_time <= 0:
-        raise cur.error(f"Frame Time must be > 0, got {tokens[2]}", lineno)
+    if not _FRAME_TIME_RANGE_S[0] <= frame_time <= _FRAME_TIME_RANGE_S[1]:
+        raise cur.error(f"Frame Time must be between {_FRAME_TIME_RANGE_S[0]:g} and {_FRAME_TIME_RANGE_S[1]:g} s "
+                        f"(10 kHz to 0.1 Hz), got {tokens[2]}", lineno)
 
     starts = np.cumsum([0] + [len(c) for c in channels[:-1]]).astype(np.int64)
     n_channels = sum(len(c) for c in channels)
@@ -350,6 +353,9 @@ def _parse_motion(cur: _Lines, n_frames: int, n_channels: int) -> np.ndarray:
         lines.pop()
     if n_channels == 0:
         raise cur.error("the hierarchy declares no channels")
+    if n_frames > len(lines):
+        # Checked before anything of that size is allocated.
+        raise cur.error(f"Frames declares {n_frames} frames but the file has {len(lines)}", first + len(lines))
     # Fast path: numpy's C reader; on any problem rescan line by line to say where.
     if len(lines) == n_frames and all(lines):
         try:

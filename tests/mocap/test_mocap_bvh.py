@@ -119,6 +119,9 @@ MALFORMED = [
     ("missing brace", "\tJOINT Leg\n\t{", "\tJOINT Leg\n", 22, "expected '{'"),
     ("no MOTION", "MOTION\n", "\n", 31, "expected MOTION"),
     ("bad frame time", "Frame Time: .0083333", "Frame Time: fast", 32, "fast"),
+    ("tiny frame time", "Frame Time: .0083333", "Frame Time: 1e-320", 32, "between"),
+    ("huge frame time", "Frame Time: .0083333", "Frame Time: 1e300", 32, "between"),
+    ("huge frame count", "Frames: 5", "Frames: 100000000", 37, "declares 100000000 frames but the file has 5"),
     ("missing CHANNELS", "\t\tCHANNELS 3 Zrotation Xrotation Yrotation\n", "", 27, "no CHANNELS"),
     ("stray token", "\tJOINT Spine", "\tJOINTS Spine", 6, "JOINTS"),
 ]
