@@ -25,7 +25,8 @@ from numba import njit, prange
 
 from .one_ellipsoid import ec_round_pair
 from .segments import capsule_capsule, capsule_pair
-from .support import minimize_one_ellipsoid, minimize_two_ellipsoids
+from .support import CERTIFICATE_TOL, minimize_one_ellipsoid, minimize_two_ellipsoids
+from .two_ellipsoid import WORK_ROWS, separated_row
 from .vec import clamp, dot3, norm3
 
 #: A segment counts as perpendicular to the optimal direction below this relative cosine.
@@ -185,8 +186,9 @@ def pair_signed_distance(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, pa, pb,
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i):
-    """Row ``i`` of a packed batch, dispatched to the kernel of its pair type."""
+def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, work):
+    """Row ``i`` of a packed batch, dispatched to the kernel of its pair type (``work``: shape
+    (``two_ellipsoid.WORK_ROWS``, 3), for the two-ellipsoid rows)."""
     if not eA[i] and not eB[i]:
         d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = capsule_pair(
             cA[i, 0] - sA[i, 0], cA[i, 1] - sA[i, 1], cA[i, 2] - sA[i, 2],
@@ -210,8 +212,11 @@ def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i
         sg = 1.0 if eA[i] else -1.0
         ea = eA[i]
     else:
-        dist[i] = pair_signed_distance(cA[i], rA[i], eA[i], RA[i], DA[i], sA[i], cB[i], rB[i], eB[i], RB[i],
-                                       DB[i], sB[i], pa[i], pb[i], normal[i])
+        # Two ellipsoids: the certified fast path for separated pairs, else the exhaustive search.
+        if not separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, CERTIFICATE_TOL, dist, pa, pb, normal,
+                             work):
+            dist[i] = pair_signed_distance(cA[i], rA[i], eA[i], RA[i], DA[i], sA[i], cB[i], rB[i], eB[i], RB[i],
+                                           DB[i], sB[i], pa[i], pb[i], normal[i])
         return
     dist[i] = d
     normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
@@ -228,17 +233,19 @@ def batch_signed_distance(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, 
     """:func:`pair_signed_distance` over a packed batch of N pairs of any (mixed) types.
 
     Rows without an ellipsoid go to the segment kernel, rows with one to :mod:`one_ellipsoid`,
-    rows with two to the support-function search of :mod:`support`.
+    rows with two to the certified fast path of :mod:`two_ellipsoid` (separated pairs) or else to the
+    support-function search of :mod:`support`.
     """
+    work = np.empty((WORK_ROWS, 3))
     for i in range(dist.shape[0]):
-        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i)
+        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, work)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def batch_signed_distance_parallel(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal):
     """:func:`batch_signed_distance` over all cores (``prange``)."""
     for i in prange(dist.shape[0]):
-        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i)
+        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, np.empty((WORK_ROWS, 3)))
 
 
 # --------------------------------------------------------------------------------------------

@@ -44,6 +44,7 @@ from numba import njit
 from .branch_bound import branch_and_bound
 from .h_value import support_value
 from .normal_feet import MAX_FEET, normal_feet
+from .two_ellipsoid import separated_solve
 from .vec import cross3, dot3, norm3
 
 #: Tolerance of the two-ellipsoid global certificate, relative to the size of the pair.
@@ -419,7 +420,8 @@ def _circle_newton(theta, lo, hi, e1, e2, c, r, L, ne, S, k, j):
 
 @njit(cache=True)
 def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
-    """Minimum of ``H`` over unit directions for ``ne = 2`` (see the module docstring).
+    """Minimum of ``H`` over unit directions for ``ne = 2``: the certified fast path of
+    :mod:`two_ellipsoid` for separated bodies, else :func:`search_two_ellipsoids`.
 
     Parameters
     ----------
@@ -435,11 +437,39 @@ def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
     -------
     hmin : float
     """
+    L, scale = _two_ellipsoid_data(c, r, R, D, S, k)
+    ok, h, _gap = separated_solve(c, r, L, S, k, CERTIFICATE_TOL * scale, ubest, np.empty((3, 3)))
+    if ok:
+        return h
+    return _search(c, r, R, L, S, k, scale, ubest)
+
+
+@njit(cache=True)
+def _two_ellipsoid_data(c, r, R, D, S, k):
+    """``L[i] = R_i diag(D_i)`` and the size of the pair the certificates are relative to."""
     L = np.empty((2, 3, 3))
     for e in range(2):
         for i in range(3):
             for a in range(3):
                 L[e, i, a] = R[e, i, a] * D[e, a]
+    scale = norm3(c) + r
+    for e in range(2):
+        scale += D[e, 0] + D[e, 1] + D[e, 2]
+    for j in range(k):
+        scale += norm3(S[j])
+    return L, scale
+
+
+@njit(cache=True)
+def search_two_ellipsoids(c, r, R, D, S, k, ubest):
+    """:func:`minimize_two_ellipsoids` without the fast path: the exhaustive search (branch and bound),
+    whatever the pair (same arguments)."""
+    L, scale = _two_ellipsoid_data(c, r, R, D, S, k)
+    return _search(c, r, R, L, S, k, scale, ubest)
+
+
+@njit(cache=True)
+def _search(c, r, R, L, S, k, scale, ubest):
     best = np.inf
     # A few cheap starts (the centre line, the ellipsoids' axes, the kink points), one polished: the
     # branch and bound needs a good value early to discard cells, not a globally right start.
@@ -455,11 +485,6 @@ def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
     best = _polish(c, r, L, 2, S, k, best, ubest)
     # The starts are heuristics when the bodies penetrate: certify the global minimum, then polish
     # the direction in its basin (the certificate gets the value, Newton the last bits).
-    scale = norm3(c) + r
-    for e in range(2):
-        scale += D[e, 0] + D[e, 1] + D[e, 2]
-    for j in range(k):
-        scale += norm3(S[j])
     best, _certified, _examined = branch_and_bound(c, r, L, 2, S, k, best, ubest, CERTIFICATE_TOL * scale)
     best = _polish(c, r, L, 2, S, k, best, ubest)
     return _settle(c, r, L, 2, S, k, best, ubest, 8e-16 * scale)

@@ -25,8 +25,12 @@ QUICK = os.environ.get("SCABENCH_BENCH_QUICK", "") not in ("", "0")
 BATCH = 100_000
 #: Pairs with an ellipsoid against a sphere or capsule (about 0.3 us a pair).
 ONE_ELLIPSOID_BATCH = 20_000 if QUICK else BATCH
-#: Two-ellipsoid pairs run the branch and bound; a smaller batch keeps a round short.
+#: Two-ellipsoid pairs: the penetrating ones run the branch and bound; a smaller batch keeps a round short.
 SLOW_BATCH = 200 if QUICK else 2_000
+#: Separated / penetrating subsets of the two-ellipsoid pairs (taken from a pool of random pairs, of
+#: which about 5% penetrate).
+TWO_SPLIT = {"separated": 500 if QUICK else 5_000, "penetrating": 50 if QUICK else 200}
+TWO_POOL = 4_000 if QUICK else 20_000
 #: Separated / penetrating subsets of the elliptical-capsule-capsule pairs.
 SPLIT_BATCH = 5_000 if QUICK else 20_000
 #: Rounds (the best one is what the ratios use): many for the cheap round-shape batches.
@@ -77,6 +81,41 @@ def test_exact_batch(benchmark, pair_batches, kind_a, kind_b):
                                 warmup_rounds=1)
     assert np.all(np.isfinite(result.distance))
     _record(benchmark, n, A, B)
+    if _two_ellipsoids(kind_a, kind_b):
+        benchmark.extra_info["fallback_rate"] = _fallback_rate(A, B)
+
+
+def _fallback_rate(A, B):
+    """Fraction of the rows the two-ellipsoid fast path does not certify (they run the exhaustive search)."""
+    from reference_impl._kernels.support import CERTIFICATE_TOL
+    from reference_impl._kernels.two_ellipsoid import separated_rows
+    from reference_impl.distance import pack
+
+    pA = [np.ascontiguousarray(x) for x in pack(A)]
+    pB = [np.ascontiguousarray(x) for x in pack(B)]
+    n = len(A)
+    ok, gap, h = np.zeros(n, bool), np.empty(n), np.empty(n)
+    separated_rows(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], CERTIFICATE_TOL, ok, gap, h)
+    return float(1.0 - ok.mean())
+
+
+TWO_ELLIPSOID_KINDS = [p for p in ri.PAIR_KINDS if _two_ellipsoids(*p)]
+
+
+@pytest.mark.parametrize("which", ["separated", "penetrating"])
+@pytest.mark.parametrize("kind_a,kind_b", TWO_ELLIPSOID_KINDS, ids=["-".join(p) for p in TWO_ELLIPSOID_KINDS])
+def test_exact_two_split(benchmark, pair_batches, kind_a, kind_b, which):
+    """Two-ellipsoid pairs apart: separated ones take the certified Newton path, penetrating ones the
+    exhaustive search (``fallback_rate``: the fraction that did)."""
+    A, B = pair_batches(kind_a, kind_b, TWO_POOL)
+    d = ri.signed_distance(A, B).distance
+    idx = np.nonzero(d > 0 if which == "separated" else d < 0)[0][:TWO_SPLIT[which]]
+    A, B = A[idx], B[idx]
+    ri.signed_distance(A[:4], B[:4])
+    benchmark.group = f"exact {kind_a}-{kind_b} {which}"
+    benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=ROUNDS, iterations=1)
+    _record(benchmark, len(A), A, B)
+    benchmark.extra_info["fallback_rate"] = _fallback_rate(A, B)
 
 
 @pytest.mark.parametrize("which", ["separated", "penetrating", "shallow"])

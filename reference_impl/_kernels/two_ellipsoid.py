@@ -1,0 +1,528 @@
+"""Certified fast path of the pairs with two ellipsoidal volumes: separated bodies.
+
+With ``H(u) = c.u + r + sum_i |L_i^T u| + sum_j |s_j . u|`` (see :mod:`support`), ``H`` is convex and
+positively homogeneous on R^3, so ``min_{|u| <= 1} H`` is a convex problem; when the bodies are
+separated its minimum is negative and therefore lies on the sphere, where every local minimum of
+``H`` with a negative value is the global one. A local method is then exact:
+
+* warm start by Gilbert's steps from the point ``c`` of the Minkowski difference ``M``: ``p`` moves to
+  the point nearest the origin on the segment from ``p`` to the support point ``x(-p / |p|)``, until
+  ``H(-p / |p|) < 0`` proves the bodies apart;
+* Newton steps on the sphere in the stratum of the current direction: an open region (fixed signs of
+  ``s_j . u``, a 2-D Riemannian Newton step), a kink circle ``s_j . u = 0`` (1-D, along the circle) or
+  the intersection of two circles (a fixed point). The Riemannian Hessian is
+  ``P (sum_i grad^2 |L_i^T u|) P - (u . grad) P``, the first term positive semi-definite and
+  ``u . grad = H(u) - r``; where ``H(u) - r > 0`` (before the walk reaches the directions that prove
+  the bodies apart) its sign is flipped, which keeps the step a descent direction, and near the
+  minimum of a separated pair the step is Newton's. Steps are backtracked on the stratum's value;
+  exactly parallel segments (one kink circle) are merged into one;
+* an active-set walk between strata as in :mod:`one_ellipsoid`: a step that crosses a kink circle
+  stops on it, and a circle whose multiplier ``t_j`` leaves [-1, 1] is left to the side ``sign(t_j)``.
+
+**Certificate.** At the final ``u`` with the multipliers ``t_j`` of the active circles clamped to
+[-1, 1], ``x = c + r u + sum_i L_i L_i^T u / |L_i^T u| + sum_j t_j s_j`` (``t_j = sign(s_j . u)`` off the
+circles) is a point of the Minkowski difference ``M``, so ``|x| >= dist(0, M)``; and for every unit
+``u`` and every point ``p`` of ``M``, ``|p| >= -u . p >= -H(u)``. Hence
+
+    0 <= dist(0, M) - (-H(u)) <= gap = |x| + H(u),
+
+and ``-H(u)`` is accepted as the signed distance when ``H(u) < 0`` and ``gap`` is below the
+tolerance. The witness points are the support points whose difference is ``x``; as a gap of
+``|x| (1 - cos angle)`` is small for a rough direction when the bodies nearly touch, ``|x - H(u) u|``
+(how far ``point_b - point_a`` is from ``distance x normal``) must be below the tolerance too. Anything else (penetration, a walk that cycles, a Hessian that is not positive definite)
+is reported as not certified and left to the exhaustive search.
+
+All code is scalar: no allocation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .segments import perpendicular_unit
+
+#: Newton and support steps per pair before the fast path gives up.
+MAX_STEPS = 60
+#: Stratum changes before the fast path gives up (a walk that cycles).
+MAX_WALK = 12
+#: Gilbert steps of the warm start: at least, and at most (while H < 0 is not reached).
+MIN_WARM = 1
+MAX_WARM = 24
+#: A Newton step shorter than this (rad) ends the iteration in its stratum: the next one would be
+#: below rounding (quadratic convergence).
+STEP_TOL = 1e-9
+#: Largest step (rad) taken at once; Newton far from the minimum is only trusted this far.
+MAX_STEP = 0.5
+#: Two kink circles closer than this sine meet too obliquely for the walk (their intersection is
+#: refused).
+PARALLEL_SINE = 1e-6
+#: Segments within this sine of parallel are merged into one (the gap grows by about sine x length).
+MERGE_SINE = 1e-14
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _ellipsoid_terms(L, e, u0, u1, u2, d0, d1, d2, f0, f1, f2):
+    """``|y|``, ``y.(L^T d) / |y|``, ``y.(L^T f) / |y|`` and the tangent Hessian entries of ``|L_e^T u|``
+    in the directions ``d``, ``f`` (``y = L_e^T u``)."""
+    y0 = L[e, 0, 0] * u0 + L[e, 1, 0] * u1 + L[e, 2, 0] * u2
+    y1 = L[e, 0, 1] * u0 + L[e, 1, 1] * u1 + L[e, 2, 1] * u2
+    y2 = L[e, 0, 2] * u0 + L[e, 1, 2] * u1 + L[e, 2, 2] * u2
+    a0 = L[e, 0, 0] * d0 + L[e, 1, 0] * d1 + L[e, 2, 0] * d2
+    a1 = L[e, 0, 1] * d0 + L[e, 1, 1] * d1 + L[e, 2, 1] * d2
+    a2 = L[e, 0, 2] * d0 + L[e, 1, 2] * d1 + L[e, 2, 2] * d2
+    b0 = L[e, 0, 0] * f0 + L[e, 1, 0] * f1 + L[e, 2, 0] * f2
+    b1 = L[e, 0, 1] * f0 + L[e, 1, 1] * f1 + L[e, 2, 1] * f2
+    b2 = L[e, 0, 2] * f0 + L[e, 1, 2] * f1 + L[e, 2, 2] * f2
+    ny = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    inv = 1.0 / ny
+    ya = (y0 * a0 + y1 * a1 + y2 * a2) * inv
+    yb = (y0 * b0 + y1 * b1 + y2 * b2) * inv
+    hdd = (a0 * a0 + a1 * a1 + a2 * a2 - ya * ya) * inv
+    hdf = (a0 * b0 + a1 * b1 + a2 * b2 - ya * yb) * inv
+    hff = (b0 * b0 + b1 * b1 + b2 * b2 - yb * yb) * inv
+    return ny, ya, yb, hdd, hdf, hff
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _ellipsoid_point(L, e, u0, u1, u2):
+    """Support point ``L L^T u / |L^T u|`` of the ellipsoid term ``e``."""
+    y0 = L[e, 0, 0] * u0 + L[e, 1, 0] * u1 + L[e, 2, 0] * u2
+    y1 = L[e, 0, 1] * u0 + L[e, 1, 1] * u1 + L[e, 2, 1] * u2
+    y2 = L[e, 0, 2] * u0 + L[e, 1, 2] * u1 + L[e, 2, 2] * u2
+    inv = 1.0 / np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    return ((L[e, 0, 0] * y0 + L[e, 0, 1] * y1 + L[e, 0, 2] * y2) * inv,
+            (L[e, 1, 0] * y0 + L[e, 1, 1] * y1 + L[e, 1, 2] * y2) * inv,
+            (L[e, 2, 0] * y0 + L[e, 2, 1] * y1 + L[e, 2, 2] * y2) * inv)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _stratum_value(L, wx, wy, wz, u0, u1, u2):
+    """``w.u + |L_0^T u| + |L_1^T u|``: ``H - r`` in a stratum whose segments are folded into ``w``."""
+    v = wx * u0 + wy * u1 + wz * u2
+    for e in range(2):
+        y0 = L[e, 0, 0] * u0 + L[e, 1, 0] * u1 + L[e, 2, 0] * u2
+        y1 = L[e, 0, 1] * u0 + L[e, 1, 1] * u1 + L[e, 2, 1] * u2
+        y2 = L[e, 0, 2] * u0 + L[e, 1, 2] * u1 + L[e, 2, 2] * u2
+        v += np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    return v
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _unit(x0, x1, x2):
+    n = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+    return x0 / n, x1 / n, x2 / n
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _gradient_along(L, wx, wy, wz, u0, u1, u2, d0, d1, d2):
+    """``d . grad`` of :func:`_stratum_value` at ``u`` (``d`` need not be unit)."""
+    g = wx * d0 + wy * d1 + wz * d2
+    for e in range(2):
+        _, ya, _, _, _, _ = _ellipsoid_terms(L, e, u0, u1, u2, d0, d1, d2, d0, d1, d2)
+        g += ya
+    return g
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _support_point(c, r, L, S, k, u0, u1, u2):
+    """The support point ``x(u)`` of the Minkowski difference (a segment perpendicular to ``u``: its end)."""
+    x0, x1, x2 = c[0] + r * u0, c[1] + r * u1, c[2] + r * u2
+    for e in range(2):
+        p0, p1, p2 = _ellipsoid_point(L, e, u0, u1, u2)
+        x0, x1, x2 = x0 + p0, x1 + p1, x2 + p2
+    for j in range(k):
+        sg = 1.0 if S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2 >= 0.0 else -1.0
+        x0, x1, x2 = x0 + sg * S[j, 0], x1 + sg * S[j, 1], x2 + sg * S[j, 2]
+    return x0, x1, x2
+
+
+@njit(cache=True, error_model="numpy")
+def separated_solve(c, r, L, S, k, tol, u_out, work):
+    """Certified signed distance of a separated two-ellipsoid pair, or a refusal.
+
+    Parameters
+    ----------
+    c : array, shape (3,)
+    r : float
+    L : array, shape (2, 3, 3)
+        ``L[i] = R_i diag(semi_axes_i)``.
+    S : array, shape (2, 3)
+        Segment half-vectors; the first ``k`` are used.
+    k : int
+    tol : float
+        Accepted duality gap (absolute).
+    u_out : array, shape (3,)
+        Written with the minimising direction when certified.
+    work : array, shape (3, 3)
+        Work space; ``work[2, :k]`` holds the segments' multipliers on return.
+
+    Returns
+    -------
+    certified : bool
+    h : float
+        ``min H`` (``-distance``) when certified, else the least ``H`` seen.
+    gap : float
+        The duality gap of the final direction (-1 when the walk gave up before one).
+    """
+    cn = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    if not cn > 0.0:
+        return False, np.inf, -1.0
+    # Warm start: Gilbert's steps from the point c of M (the centres' difference) until the direction
+    # -p / |p| of the point p nearest the origin so far has H < 0, i.e. proves the bodies apart.
+    p0, p1, p2 = c[0], c[1], c[2]
+    u0, u1, u2 = -c[0] / cn, -c[1] / cn, -c[2] / cn
+    q0, q1, q2 = u0, u1, u2
+    best = _h(c, r, L, S, k, u0, u1, u2)
+    for it in range(MAX_WARM):
+        if best < 0.0 and it >= MIN_WARM:
+            break
+        x0, x1, x2 = _support_point(c, r, L, S, k, q0, q1, q2)
+        e0, e1, e2 = x0 - p0, x1 - p1, x2 - p2
+        ee = e0 * e0 + e1 * e1 + e2 * e2
+        if not ee > 0.0:
+            break
+        lam = min(1.0, max(0.0, -(p0 * e0 + p1 * e1 + p2 * e2) / ee))
+        p0, p1, p2 = p0 + lam * e0, p1 + lam * e1, p2 + lam * e2
+        pn = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+        if not pn > 0.0:
+            return False, best, -1.0
+        q0, q1, q2 = -p0 / pn, -p1 / pn, -p2 / pn
+        hv = _h(c, r, L, S, k, q0, q1, q2)
+        if hv < best:
+            best = hv
+            u0, u1, u2 = q0, q1, q2
+    # Exactly parallel segments share one kink circle: merged into one segment (the point of M and the
+    # bound below still use each segment, so an almost parallel pair only widens the gap).
+    Se = work[0:2]
+    ke = k
+    sgm = 1.0
+    for j in range(k):
+        for i in range(3):
+            Se[j, i] = S[j, i]
+    if k == 2:
+        n0 = S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]
+        n1 = S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]
+        n2 = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        l0 = np.sqrt(S[0, 0] * S[0, 0] + S[0, 1] * S[0, 1] + S[0, 2] * S[0, 2])
+        l1 = np.sqrt(S[1, 0] * S[1, 0] + S[1, 1] * S[1, 1] + S[1, 2] * S[1, 2])
+        if np.sqrt(n0 * n0 + n1 * n1 + n2 * n2) <= MERGE_SINE * l0 * l1:
+            sgm = 1.0 if S[0, 0] * S[1, 0] + S[0, 1] * S[1, 1] + S[0, 2] * S[1, 2] >= 0.0 else -1.0
+            for i in range(3):
+                Se[0, i] = S[0, i] + sgm * S[1, i]
+            ke = 1
+    # Stratum: act_j (on circle j) or sign sg_j of s_j . u.
+    sg0 = 1.0
+    sg1 = 1.0
+    if ke >= 1 and Se[0, 0] * u0 + Se[0, 1] * u1 + Se[0, 2] * u2 < 0.0:
+        sg0 = -1.0
+    if ke >= 2 and Se[1, 0] * u0 + Se[1, 1] * u1 + Se[1, 2] * u2 < 0.0:
+        sg1 = -1.0
+    act0 = False
+    act1 = False
+    walks = 0
+    done = False
+    t0 = 0.0
+    t1 = 0.0
+    for _ in range(MAX_STEPS):
+        nact = int(act0) + int(act1)
+        # w: the centre plus the segments off their circles, with their signs
+        wx, wy, wz = c[0], c[1], c[2]
+        if ke >= 1 and not act0:
+            wx, wy, wz = wx + sg0 * Se[0, 0], wy + sg0 * Se[0, 1], wz + sg0 * Se[0, 2]
+        if ke >= 2 and not act1:
+            wx, wy, wz = wx + sg1 * Se[1, 0], wy + sg1 * Se[1, 1], wz + sg1 * Se[1, 2]
+        if nact == 2:
+            # The fixed point of both circles: multipliers from P grad + t0 s0 + t1 s1 = 0.
+            g0 = _gradient_along(L, wx, wy, wz, u0, u1, u2, Se[0, 0], Se[0, 1], Se[0, 2])
+            g1 = _gradient_along(L, wx, wy, wz, u0, u1, u2, Se[1, 0], Se[1, 1], Se[1, 2])
+            a = Se[0, 0] * Se[0, 0] + Se[0, 1] * Se[0, 1] + Se[0, 2] * Se[0, 2]
+            b = Se[0, 0] * Se[1, 0] + Se[0, 1] * Se[1, 1] + Se[0, 2] * Se[1, 2]
+            d = Se[1, 0] * Se[1, 0] + Se[1, 1] * Se[1, 1] + Se[1, 2] * Se[1, 2]
+            det = a * d - b * b
+            t0 = -(d * g0 - b * g1) / det
+            t1 = -(a * g1 - b * g0) / det
+            e0 = abs(t0) - 1.0
+            e1 = abs(t1) - 1.0
+            if e0 <= 0.0 and e1 <= 0.0:
+                done = True
+                break
+            walks += 1
+            if e0 >= e1:
+                act0 = False
+                sg0 = 1.0 if t0 > 0.0 else -1.0
+            else:
+                act1 = False
+                sg1 = 1.0 if t1 > 0.0 else -1.0
+            continue
+        val = _stratum_value(L, wx, wy, wz, u0, u1, u2)
+        if nact == 1:
+            j = 0 if act0 else 1
+            sn = np.sqrt(Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2])
+            h0, h1, h2 = Se[j, 0] / sn, Se[j, 1] / sn, Se[j, 2] / sn
+            # d = s_hat x u is the circle's tangent
+            d0, d1, d2 = _unit(h1 * u2 - h2 * u1, h2 * u0 - h0 * u2, h0 * u1 - h1 * u0)
+            gd = wx * d0 + wy * d1 + wz * d2
+            hdd = -val
+            for e in range(2):
+                _, ya, _, q, _, _ = _ellipsoid_terms(L, e, u0, u1, u2, d0, d1, d2, d0, d1, d2)
+                gd += ya
+                hdd += q
+            if not hdd > 0.0:
+                return False, best, -1.0
+            a = -gd / hdd
+            x0, x1, x2 = a * d0, a * d1, a * d2
+        else:
+            d0, d1, d2 = perpendicular_unit(u0, u1, u2)
+            f0, f1, f2 = u1 * d2 - u2 * d1, u2 * d0 - u0 * d2, u0 * d1 - u1 * d0
+            gd = wx * d0 + wy * d1 + wz * d2
+            gf = wx * f0 + wy * f1 + wz * f2
+            hdd = abs(val)
+            hff = abs(val)
+            hdf = 0.0
+            for e in range(2):
+                _, ya, yb, qdd, qdf, qff = _ellipsoid_terms(L, e, u0, u1, u2, d0, d1, d2, f0, f1, f2)
+                gd += ya
+                gf += yb
+                hdd += qdd
+                hdf += qdf
+                hff += qff
+            det = hdd * hff - hdf * hdf
+            if not (hdd > 0.0 and det > 0.0):
+                return False, best, -1.0
+            a = -(hff * gd - hdf * gf) / det
+            b = -(hdd * gf - hdf * gd) / det
+            x0, x1, x2 = a * d0 + b * f0, a * d1 + b * f1, a * d2 + b * f2
+        step = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+        newton_step = step
+        if step > MAX_STEP:
+            x0, x1, x2 = x0 * (MAX_STEP / step), x1 * (MAX_STEP / step), x2 * (MAX_STEP / step)
+            step = MAX_STEP
+        # The first kink circle the step crosses (segments off their circles only).
+        tau = 1.0
+        hit = -1
+        for j in range(ke):
+            if (j == 0 and act0) or (j == 1 and act1):
+                continue
+            sgj = sg0 if j == 0 else sg1
+            su = Se[j, 0] * u0 + Se[j, 1] * u1 + Se[j, 2] * u2
+            sx = Se[j, 0] * x0 + Se[j, 1] * x1 + Se[j, 2] * x2
+            if sgj * (su + sx) < 0.0 and sx != 0.0:
+                tj = max(0.0, -su / sx)
+                if tj < tau:
+                    tau = tj
+                    hit = j
+        if hit >= 0:
+            v0, v1, v2 = u0 + tau * x0, u1 + tau * x1, u2 + tau * x2
+            sn2 = Se[hit, 0] * Se[hit, 0] + Se[hit, 1] * Se[hit, 1] + Se[hit, 2] * Se[hit, 2]
+            sv = (Se[hit, 0] * v0 + Se[hit, 1] * v1 + Se[hit, 2] * v2) / sn2
+            v0, v1, v2 = v0 - sv * Se[hit, 0], v1 - sv * Se[hit, 1], v2 - sv * Se[hit, 2]
+            if nact == 1:
+                # now on both circles: their intersection nearest u
+                j = 0 if act0 else 1
+                n0 = Se[0, 1] * Se[1, 2] - Se[0, 2] * Se[1, 1]
+                n1 = Se[0, 2] * Se[1, 0] - Se[0, 0] * Se[1, 2]
+                n2 = Se[0, 0] * Se[1, 1] - Se[0, 1] * Se[1, 0]
+                nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+                if not nn > PARALLEL_SINE * np.sqrt(sn2) * np.sqrt(
+                        Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2]):
+                    return False, best, -1.0
+                sgn = 1.0 if n0 * v0 + n1 * v1 + n2 * v2 >= 0.0 else -1.0
+                v0, v1, v2 = sgn * n0 / nn, sgn * n1 / nn, sgn * n2 / nn
+            else:
+                v0, v1, v2 = _unit(v0, v1, v2)
+            u0, u1, u2 = v0, v1, v2
+            if hit == 0:
+                act0 = True
+            else:
+                act1 = True
+            walks += 1
+            if walks > MAX_WALK:
+                return False, best, -1.0
+            continue
+        # Backtracking on the stratum's value (a full step may tie within rounding near the minimum).
+        accepted = False
+        for _ls in range(30):
+            v0, v1, v2 = _unit(u0 + x0, u1 + x1, u2 + x2)
+            if nact == 1:
+                j = 0 if act0 else 1
+                sn2 = Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2]
+                sv = (Se[j, 0] * v0 + Se[j, 1] * v1 + Se[j, 2] * v2) / sn2
+                v0, v1, v2 = _unit(v0 - sv * Se[j, 0], v1 - sv * Se[j, 1], v2 - sv * Se[j, 2])
+            nv = _stratum_value(L, wx, wy, wz, v0, v1, v2)
+            if nv <= val + 1e-3 * tol:
+                accepted = True
+                break
+            x0, x1, x2 = 0.5 * x0, 0.5 * x1, 0.5 * x2
+            step *= 0.5
+        if not accepted:
+            return False, best, -1.0
+        u0, u1, u2 = v0, v1, v2
+        if newton_step >= STEP_TOL:
+            continue
+        # Converged in the stratum: a circle whose multiplier leaves [-1, 1] is left.
+        if nact == 0:
+            done = True
+            break
+        j = 0 if act0 else 1
+        sn2 = Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2]
+        tj = -_gradient_along(L, wx, wy, wz, u0, u1, u2, Se[j, 0], Se[j, 1], Se[j, 2]) / sn2
+        if j == 0:
+            t0 = tj
+        else:
+            t1 = tj
+        if abs(tj) <= 1.0:
+            done = True
+            break
+        walks += 1
+        if walks > MAX_WALK:
+            return False, best, -1.0
+        if j == 0:
+            act0 = False
+            sg0 = 1.0 if tj > 0.0 else -1.0
+        else:
+            act1 = False
+            sg1 = 1.0 if tj > 0.0 else -1.0
+    if not done:
+        return False, best, -1.0
+    # Certificate: a point x of the Minkowski difference against the bound -H(u).
+    x0, x1, x2 = c[0] + r * u0, c[1] + r * u1, c[2] + r * u2
+    for e in range(2):
+        p0, p1, p2 = _ellipsoid_point(L, e, u0, u1, u2)
+        x0, x1, x2 = x0 + p0, x1 + p1, x2 + p2
+    for j in range(ke):
+        on = act0 if j == 0 else act1
+        if on:
+            tj = min(1.0, max(-1.0, t0 if j == 0 else t1))
+        else:
+            tj = 1.0 if Se[j, 0] * u0 + Se[j, 1] * u1 + Se[j, 2] * u2 >= 0.0 else -1.0
+        work[2, j] = tj
+        x0, x1, x2 = x0 + tj * Se[j, 0], x1 + tj * Se[j, 1], x2 + tj * Se[j, 2]
+    if ke < k:
+        work[2, 1] = sgm * work[2, 0]
+    h = _h(c, r, L, S, k, u0, u1, u2)
+    gap = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2) + h
+    # The gap bounds the distance's error only; the witness points (x = point_a - point_b) must also
+    # be distance x normal, which asks for the direction to be right, not just its value.
+    r0, r1, r2 = x0 - h * u0, x1 - h * u1, x2 - h * u2
+    witness = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    u_out[0], u_out[1], u_out[2] = u0, u1, u2
+    return h < 0.0 and gap <= tol and witness <= tol, h, gap
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _h(c, r, L, S, k, u0, u1, u2):
+    """``H(u)`` from scalars (:func:`h_value.support_value` without the array)."""
+    h = c[0] * u0 + c[1] * u1 + c[2] * u2 + r
+    for e in range(2):
+        y0 = L[e, 0, 0] * u0 + L[e, 1, 0] * u1 + L[e, 2, 0] * u2
+        y1 = L[e, 0, 1] * u0 + L[e, 1, 1] * u1 + L[e, 2, 1] * u2
+        y2 = L[e, 0, 2] * u0 + L[e, 1, 2] * u1 + L[e, 2, 2] * u2
+        h += np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    for j in range(k):
+        h += abs(S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2)
+    return h
+
+
+@njit(cache=True, error_model="numpy")
+def pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S):
+    """``H``'s data of row ``i`` of a packed two-ellipsoid batch (see :func:`separated_rows`): writes ``c``
+    (3,), ``L`` (2, 3, 3) and ``S`` (2, 3); returns ``(r, k, scale)``, ``scale`` the size of the pair
+    the certificate's tolerance is relative to (as in :func:`support.minimize_two_ellipsoids`)."""
+    r = rA[i] + rB[i]
+    for a in range(3):
+        c[a] = cA[i, a] - cB[i, a]
+        for b in range(3):
+            L[0, a, b] = RA[i, a, b] * DA[i, b]
+            L[1, a, b] = RB[i, a, b] * DB[i, b]
+    scale = r + np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    for a in range(3):
+        scale += DA[i, a] + DB[i, a]
+    k = 0
+    n = np.sqrt(sA[i, 0] * sA[i, 0] + sA[i, 1] * sA[i, 1] + sA[i, 2] * sA[i, 2])
+    if n > 0.0:
+        for a in range(3):
+            S[k, a] = sA[i, a]
+        k += 1
+        scale += n
+    n = np.sqrt(sB[i, 0] * sB[i, 0] + sB[i, 1] * sB[i, 1] + sB[i, 2] * sB[i, 2])
+    if n > 0.0:
+        for a in range(3):
+            S[k, a] = -sB[i, a]
+        k += 1
+        scale += n
+    return r, k, scale
+
+
+#: Rows of the work space of :func:`separated_row`.
+WORK_ROWS = 16
+
+
+@njit(cache=True, error_model="numpy")
+def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, normal, work):
+    """Row ``i`` of a packed two-ellipsoid batch through :func:`separated_solve`; returns whether it
+    certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and ``normal[i]`` are written, else nothing).
+
+    ``work`` has shape (``WORK_ROWS``, 3). The witness points are the bodies' support points in
+    ``+-normal`` with each segment at its multiplier, so ``pa - pb`` is the certificate's point of ``M``.
+    """
+    L = work[0:6].reshape((2, 3, 3))
+    c = work[6]
+    S = work[7:9]
+    u = work[9]
+    inner = work[10:13]
+    r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
+    ok, h, _gap = separated_solve(c, r, L, S, k, tol * scale, u, inner)
+    if not ok:
+        return False
+    u0, u1, u2 = u[0], u[1], u[2]
+    xa0, xa1, xa2 = _ellipsoid_point(L, 0, u0, u1, u2)
+    xb0, xb1, xb2 = _ellipsoid_point(L, 1, u0, u1, u2)
+    # multipliers in the order S was built: A's segment first, then B's
+    has_a = sA[i, 0] != 0.0 or sA[i, 1] != 0.0 or sA[i, 2] != 0.0
+    ta = inner[2, 0] if has_a else 0.0
+    tb = 0.0
+    if sB[i, 0] != 0.0 or sB[i, 1] != 0.0 or sB[i, 2] != 0.0:
+        tb = inner[2, 1] if has_a else inner[2, 0]
+    ra = rA[i]
+    rb = rB[i]
+    pa[i, 0] = cA[i, 0] + ra * u0 + xa0 + ta * sA[i, 0]
+    pa[i, 1] = cA[i, 1] + ra * u1 + xa1 + ta * sA[i, 1]
+    pa[i, 2] = cA[i, 2] + ra * u2 + xa2 + ta * sA[i, 2]
+    pb[i, 0] = cB[i, 0] - rb * u0 - xb0 + tb * sB[i, 0]
+    pb[i, 1] = cB[i, 1] - rb * u1 - xb1 + tb * sB[i, 1]
+    pb[i, 2] = cB[i, 2] - rb * u2 - xb2 + tb * sB[i, 2]
+    normal[i, 0], normal[i, 1], normal[i, 2] = u0, u1, u2
+    dist[i] = -h
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def separated_rows(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, tol, certified, gap, h):
+    """:func:`separated_solve` over a packed batch of two-ellipsoid pairs (see :func:`pairs.pack`'s arrays),
+    for counting the rows the fast path certifies.
+
+    Parameters
+    ----------
+    cA, sA, cB, sB : arrays, shape (N, 3)
+    rA, rB : arrays, shape (N,)
+    RA, RB : arrays, shape (N, 3, 3)
+    DA, DB : arrays, shape (N, 3)
+    tol : float
+        Relative tolerance of the certificate.
+    certified : bool array, shape (N,)
+    gap : array, shape (N,)
+        The duality gap relative to the size of the pair (negative: the walk gave up).
+    h : array, shape (N,)
+        ``min H`` where certified (``-distance``), else the least ``H`` seen.
+    """
+    c = np.empty(3)
+    L = np.empty((2, 3, 3))
+    S = np.zeros((2, 3))
+    u = np.empty(3)
+    t = np.empty((3, 3))
+    for i in range(certified.shape[0]):
+        r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
+        ok, h[i], g = separated_solve(c, r, L, S, k, tol * scale, u, t)
+        certified[i] = ok
+        gap[i] = g / scale if g >= 0.0 else g

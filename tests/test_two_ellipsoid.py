@@ -1,0 +1,190 @@
+"""The certified fast path of the two-ellipsoid pairs (``reference_impl._kernels.two_ellipsoid``).
+
+Separated pairs are solved by Newton steps and accepted on a duality-gap certificate; everything
+else falls back to the exhaustive search. Checked here:
+
+- adversarial families (concentric, nearly touching, flat 20:1, needles 1:50, nested, equal shapes
+  rotated by small angles, bodies of revolution with rings of minima) against the oracle through
+  the public call, in both argument orders;
+- the fast path certifies every separated pair of those families and of the seeded pair sets, and
+  agrees with the exhaustive search run on the same pairs (the fallback forced);
+- it refuses every penetrating pair, and a certificate it cannot meet (negative tolerance).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from oracle import oracle_signed_distance
+from pairgen import CATEGORIES, DEFAULT_N, DEFAULT_SEED, cached_pairs
+from test_oracle_agreement import check_against_oracle
+
+import reference_impl as ri
+from reference_impl._kernels.support import CERTIFICATE_TOL, search_two_ellipsoids
+from reference_impl._kernels.two_ellipsoid import separated_rows
+from reference_impl.distance import pack
+
+TWO_ELLIPSOID_KINDS = [("ellipsoid", "ellipsoid"), ("ellipsoid", "elliptical_capsule"),
+                       ("elliptical_capsule", "elliptical_capsule")]
+KIND_IDS = ["-".join(k) for k in TWO_ELLIPSOID_KINDS]
+
+
+def _rotation(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def _random_rotation(rng):
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+def _shape(kind, centers, rotations, semi_axes, half_lengths):
+    if kind == "ellipsoid":
+        return ri.Ellipsoid(np.array(centers), np.array(rotations), np.array(semi_axes))
+    return ri.EllipticalCapsule(np.array(centers), np.array(rotations), np.array(semi_axes), np.array(half_lengths))
+
+
+def _fast_path(A, B, tol=CERTIFICATE_TOL):
+    """Certified flags and ``-h`` of the fast path on two batches."""
+    pA = [np.ascontiguousarray(x) for x in pack(A)]
+    pB = [np.ascontiguousarray(x) for x in pack(B)]
+    n = len(A)
+    ok, gap, h = np.zeros(n, bool), np.empty(n), np.empty(n)
+    separated_rows(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], tol, ok, gap, h)
+    return ok, -h, pA, pB
+
+
+def _search(pA, pB):
+    """The exhaustive search's signed distance per row (the fast path's fallback, run on its own)."""
+    d = np.empty(len(pA[0]))
+    u = np.empty(3)
+    for i in range(len(d)):
+        c = pA[0][i] - pB[0][i]
+        S = np.zeros((2, 3))
+        k = 0
+        for s in (pA[5][i], -pB[5][i]):
+            if np.any(s != 0.0):
+                S[k] = s
+                k += 1
+        R = np.ascontiguousarray(np.stack([pA[3][i], pB[3][i]]))
+        D = np.ascontiguousarray(np.stack([pA[4][i], pB[4][i]]))
+        d[i] = -search_two_ellipsoids(c, float(pA[1][i] + pB[1][i]), R, D, S, k, u)
+    return d
+
+
+def adversarial(kind_a, kind_b, rng):
+    """``{family: (A, B)}`` batches of adversarial pairs of one pair type (sizes 1-50 cm)."""
+    out = {}
+
+    def build(rows):
+        cols = list(zip(*rows, strict=True))
+        A = _shape(kind_a, cols[0], cols[1], cols[2], cols[3])
+        B = _shape(kind_b, cols[4], cols[5], cols[6], cols[7])
+        return A, B
+
+    def h(kind):
+        return float(rng.uniform(0.02, 0.2)) if kind == "elliptical_capsule" else 0.0
+
+    rows = []  # concentric: same centre, random rotations
+    for _ in range(4):
+        rows.append((np.zeros(3), _random_rotation(rng), rng.uniform(0.02, 0.2, 3), h(kind_a),
+                     np.zeros(3), _random_rotation(rng), rng.uniform(0.02, 0.2, 3), h(kind_b)))
+    out["concentric"] = build(rows)
+    rows = []  # flat 20:1 and needles 1:50, separated along random directions and overlapping
+    for shape_a, shape_b in (((0.2, 0.2, 0.01), (0.2, 0.01, 0.2)), ((0.005, 0.005, 0.25), (0.005, 0.25, 0.005)),
+                             ((0.2, 0.2, 0.01), (0.005, 0.005, 0.25))):
+        for offset in (0.6, 0.12, 0.03):
+            direction = rng.normal(size=3)
+            rows.append((np.zeros(3), _random_rotation(rng), np.array(shape_a), h(kind_a),
+                         offset * direction / np.linalg.norm(direction), _random_rotation(rng), np.array(shape_b),
+                         h(kind_b)))
+    out["flat_and_needle"] = build(rows)
+    rows = []  # nested: a small body inside a large one
+    for _ in range(4):
+        rows.append((np.zeros(3), _random_rotation(rng), rng.uniform(0.15, 0.25, 3), h(kind_a),
+                     rng.uniform(-0.02, 0.02, 3), _random_rotation(rng), rng.uniform(0.005, 0.02, 3), 0.01 * h(kind_b)))
+    out["nested"] = build(rows)
+    rows = []  # equal shapes rotated by small angles, side by side and overlapping
+    for angle in (1e-9, 1e-6, 1e-3, 3e-2):
+        R = _random_rotation(rng)
+        axes = rng.uniform(0.02, 0.2, 3)
+        hh = h(kind_a)
+        for gap in (0.3, 0.0):
+            offset = R[:, 0] * (2 * axes[0] + gap)
+            rows.append((np.zeros(3), R, axes, hh, offset, _rotation(rng.normal(size=3), angle) @ R, axes,
+                         hh if kind_b == kind_a else h(kind_b)))
+    out["equal_rotated"] = build(rows)
+    rows = []  # bodies of revolution on one axis: tip to tip (separated) and interpenetrating (rings)
+    for shift in (0.5, 0.25, 0.05, 0.0):
+        R = _random_rotation(rng)
+        a, b = rng.uniform(0.05, 0.2, 2)
+        rows.append((np.zeros(3), R, np.array([a, a, 0.1]), h(kind_a), shift * R[:, 2], R, np.array([b, b, 0.08]),
+                     h(kind_b)))
+    out["revolution"] = build(rows)
+    return out
+
+
+def _nearly_touching(A, B, gaps):
+    """B moved along the normal until the (exact) distance reads ``gaps``."""
+    res = ri.signed_distance(A, B)
+    arrays = B.arrays()
+    centers = arrays["center"] + (gaps - res.distance)[:, None] * res.normal
+    if isinstance(B, ri.Ellipsoid):
+        return ri.Ellipsoid(centers, arrays["rotation"], arrays["semi_axes"])
+    return ri.EllipticalCapsule(centers, arrays["rotation"], arrays["semi_axes"], arrays["half_length"])
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_adversarial_pairs_match_the_oracle(kinds):
+    rng = np.random.default_rng(list(map(len, kinds)))
+    families = adversarial(*kinds, rng)
+    A, B = families["flat_and_needle"]
+    families["nearly_touching"] = (A, _nearly_touching(A, B, 10.0 ** rng.uniform(-10, -6, len(A))))
+    failures = []
+    for name, (A, B) in families.items():
+        oracle = oracle_signed_distance(A, B)
+        recipe = [name] * len(A)
+        failures += check_against_oracle(A, B, ri.signed_distance(A, B), oracle.distance, oracle.normal, recipe, name)
+        failures += check_against_oracle(B, A, ri.signed_distance(B, A), oracle.distance, -oracle.normal, recipe,
+                                         name + " (B, A)")
+        ok, d_fast, pA, pB = _fast_path(A, B)
+        apart = oracle.distance > 1e-9  # gaps below that may read as touching (H(u) >= 0 to rounding)
+        # nearly parallel segments (within 1e-6 rad, not exactly parallel) may fall back
+        parallel_ok = name == "equal_rotated" and kinds == ("elliptical_capsule", "elliptical_capsule")
+        if not ok[apart].all() and not parallel_ok:
+            failures.append(f"{name}: {int((~ok[apart]).sum())} separated pairs not certified")
+        if np.any(ok & (oracle.distance < -1e-12)):
+            failures.append(f"{name}: a penetrating pair certified as separated")
+        if ok.any():
+            d_search = _search([x[ok] for x in pA], [x[ok] for x in pB])
+            err = np.abs(d_fast[ok] - d_search)
+            if err.max() > 1e-12:
+                failures.append(f"{name}: fast path and exhaustive search differ by {err.max():.3g}")
+    assert not failures, "\n".join(failures)
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_fast_path_certifies_separated_pairs_and_agrees_with_the_search(kinds):
+    """Fallback counts per distance category on the seeded pair sets: none where the bodies are
+    apart (far, near), every row where they overlap (shallow, deep)."""
+    fallbacks = {}
+    for category in CATEGORIES:
+        ps = cached_pairs(*kinds, category, DEFAULT_N, DEFAULT_SEED)
+        ok, d_fast, pA, pB = _fast_path(ps.A, ps.B)
+        fallbacks[category] = int((~ok).sum())
+        assert np.all(ps.distance[ok] > -1e-12), category
+        if ok.any():
+            d_search = _search([x[ok] for x in pA], [x[ok] for x in pB])
+            assert np.abs(d_fast[ok] - d_search).max() <= 1e-12, category
+            assert np.abs(d_fast[ok] - ps.distance[ok]).max() <= 1e-12, category
+    assert fallbacks["far"] == 0 and fallbacks["near"] == 0, fallbacks
+    assert fallbacks["shallow"] == DEFAULT_N and fallbacks["deep"] == DEFAULT_N, fallbacks
+
+
+def test_fast_path_refuses_a_certificate_it_cannot_meet():
+    """With a negative tolerance every row falls back: the gap is checked, never assumed."""
+    ps = cached_pairs("ellipsoid", "elliptical_capsule", "far", DEFAULT_N, DEFAULT_SEED)
+    ok, _, _, _ = _fast_path(ps.A, ps.B, tol=-1.0)
+    assert not ok.any()
