@@ -188,3 +188,15 @@ def test_fast_path_refuses_a_certificate_it_cannot_meet():
     ps = cached_pairs("ellipsoid", "elliptical_capsule", "far", DEFAULT_N, DEFAULT_SEED)
     ok, _, _, _ = _fast_path(ps.A, ps.B, tol=-1.0)
     assert not ok.any()
+
+
+def test_subnormal_half_length_is_no_segment_for_the_witnesses():
+    """A half-length whose square underflows is no segment in the fast path's problem; the witness
+    points must read the other segment's multiplier, not a stale one (found by the property tests)."""
+    flip = np.diag([-1.0, 1.0, -1.0])
+    A = ri.EllipticalCapsule(np.zeros(3), flip, np.array([0.25, 0.25, 0.0625]), 1.1125e-313)
+    B = ri.EllipticalCapsule(np.array([0.0, 0.0, 0.5]), np.diag([-1.0, -1.0, 1.0]), np.array([0.25, 0.25, 0.125]), 0.25)
+    for X, Y in ((A, B), (B, A)):
+        res = ri.signed_distance(X, Y)
+        assert abs(res.distance - 0.0625) <= 1e-15
+        assert np.linalg.norm(res.point_b - res.point_a - res.distance * res.normal) <= 1e-15

@@ -478,11 +478,12 @@ def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, 
     u0, u1, u2 = u[0], u[1], u[2]
     xa0, xa1, xa2 = _ellipsoid_point(L, 0, u0, u1, u2)
     xb0, xb1, xb2 = _ellipsoid_point(L, 1, u0, u1, u2)
-    # multipliers in the order S was built: A's segment first, then B's
-    has_a = sA[i, 0] != 0.0 or sA[i, 1] != 0.0 or sA[i, 2] != 0.0
+    # multipliers in the order S was built: A's segment first, then B's, each only if its length is
+    # positive (the test of pair_problem: a subnormal half-vector has length 0 and is not a segment)
+    has_a = sA[i, 0] * sA[i, 0] + sA[i, 1] * sA[i, 1] + sA[i, 2] * sA[i, 2] > 0.0
     ta = inner[2, 0] if has_a else 0.0
     tb = 0.0
-    if sB[i, 0] != 0.0 or sB[i, 1] != 0.0 or sB[i, 2] != 0.0:
+    if sB[i, 0] * sB[i, 0] + sB[i, 1] * sB[i, 1] + sB[i, 2] * sB[i, 2] > 0.0:
         tb = inner[2, 1] if has_a else inner[2, 0]
     ra = rA[i]
     rb = rB[i]
