@@ -106,7 +106,8 @@ def _largest_event_window(series: dict, cols, fps: float, margin_s: float = 1.5)
     none = series.get("none")
     best = None
     for name, frame in series.items():
-        if name == "none" or none is None:
+        # An accumulating reading's correction can last to the end of the clip: no event to zoom on.
+        if name == "none" or none is None or name.startswith("accumulate"):
             continue
         corr = frame[cols].to_numpy() - none[cols].to_numpy()
         for e in correction_events(corr):
