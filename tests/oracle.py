@@ -10,8 +10,7 @@ For convex bodies A and B with support functions ``h_A``, ``h_B``::
     sd(A, B) = max over unit u of g(u),    g(u) = -(h_A(u) + h_B(-u)),
 
 exact for separated and for penetrating bodies (for penetrating bodies ``-max g`` is the
-translational penetration depth). The support functions are written out per kind, exactly as
-in DESIGN.md section 4:
+translational penetration depth). The support functions are written out per kind:
 
 ==================== =================================================
 sphere               ``c.u + r |u|``

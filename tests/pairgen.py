@@ -16,7 +16,7 @@ Shapes are 1-50 cm: radii and semi-axes log-uniform in [0.5, 25] cm (diameters 1
 segment lengths (capsule ``|b - a|``, elliptical capsule ``2 h``) uniform in [1, 50] cm, centres
 within about 1 m of the origin.
 
-Hard configurations (DESIGN.md / issue 2 section 3) are mixed in on purpose, recorded per pair in
+Hard configurations are mixed in on purpose, recorded per pair in
 ``PairSet.recipe``:
 
 - per shape: zero-length capsule (``a = b``), ``half_length = 0``, ``a = b`` cross-section,

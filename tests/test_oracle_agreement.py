@@ -130,7 +130,7 @@ def test_pair_sets_lie_in_their_categories(kinds):
 
 
 def test_pair_sets_cover_the_hard_configurations():
-    """Every hard configuration of issue 2 section 3 occurs in the default run."""
+    """Every hard configuration of the pair generator occurs in the default run."""
     seen = collections.Counter()
     for kinds in PAIR_KINDS:
         for category in CATEGORIES:

@@ -1,6 +1,6 @@
 """Bad input raises ``ValueError`` naming the field (and the offending value), one test per rule.
 
-The rules are DESIGN.md section 3 / issue 2 section 6: NaN or inf anywhere, radius <= 0,
+The rules of the public contract: NaN or inf anywhere, radius <= 0,
 semi-axis <= 0, half_length < 0, a rotation that is not orthonormal with det +1 (within 1e-9),
 wrong array shapes, mismatched batch sizes. Valid boundary values (half_length = 0, a = b,
 rotations off by 1e-12) must be accepted.

@@ -5,7 +5,7 @@ tests stand on their own:
 
 - sphere-sphere, sphere-capsule, capsule-capsule: exact closed forms through segment-segment
   distance (a sphere is a zero-length segment swept by a ball);
-- any convex pair: ``sd(A, B) = max_{|u|=1} -(h_A(u) + h_B(-u))`` (DESIGN.md section 4),
+- any convex pair: ``sd(A, B) = max_{|u|=1} -(h_A(u) + h_B(-u))``,
   maximised by multi-start Nelder-Mead on the sphere of directions - slow but independent,
   accurate to about 1e-10 m on body-sized shapes.
 """
