@@ -489,7 +489,7 @@ def concatenate(shapes: list):
 
 @lru_cache(maxsize=256)
 def cached_pairs(kind_a: str, kind_b: str, category: str, n: int, seed: int = 0) -> PairSet:
-    """:func:`generate_pairs` memoised for the test session (several test modules share the sets).
+    """:func:`generate_pairs` memoised for the whole pytest run (several test modules share the sets).
 
     The returned arrays are read-only; do not modify the PairSet.
     """
