@@ -30,20 +30,20 @@ lint: setup ## Lint with ruff
 	$(BIN)/ruff check reference_impl scabench tests
 
 report: setup ## Run the default suite and write reports/latest/
-	$(BIN)/scabench run --out reports --name latest --resume
+	$(BIN)/scabench run --out reports --name latest --resume $(if $(wildcard .benchmarks/check.json),--benchmarks .benchmarks/check.json)
 
 bench: setup ## Run the pytest-benchmark benchmarks and write JSON to .benchmarks/
 	$(BIN)/python -m pytest -q tests/benchmarks --benchmark-enable --benchmark-json=.benchmarks/latest.json
 
 bench-check: setup ## Run the benchmarks and fail if a kernel/coal ratio worsened by >25% vs the baseline
-	$(BIN)/python -m scabench.benchcheck check --json .benchmarks/check.json
+	$(BIN)/python -m scabench.perf.benchcheck check --json .benchmarks/check.json
 
 bench-check-quick: setup ## The quick check CI runs after the tests (smaller batches, fewer rounds)
-	$(BIN)/python -m scabench.benchcheck check --quick --retries 4
+	$(BIN)/python -m scabench.perf.benchcheck check --quick --retries 4
 
 bench-baseline: setup ## Refresh tests/benchmarks/baseline.json (full and quick ratios) on purpose
-	$(BIN)/python -m scabench.benchcheck baseline --json .benchmarks/check.json
-	$(BIN)/python -m scabench.benchcheck baseline --quick
+	$(BIN)/python -m scabench.perf.benchcheck baseline --json .benchmarks/check.json
+	$(BIN)/python -m scabench.perf.benchcheck baseline --quick
 
 clean: ## Remove caches (keeps .venv)
 	rm -rf .pytest_cache .hypothesis .ruff_cache .benchmarks

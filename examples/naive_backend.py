@@ -17,8 +17,8 @@ Validate it like any third-party implementation (from the repository root)::
 
 or from Python::
 
-    from scabench.accuracy import accuracy_unit, summarize
-    from scabench.properties import run_properties
+    from scabench.verify.accuracy import accuracy_unit, summarize
+    from scabench.verify.properties import run_properties
 
     rows = accuracy_unit("cases/families/capsule-ellipsoid.toml", "examples.naive_backend:make_backend", 3)
     print(summarize(rows)[["category", "max_abs_error", "sign_disagreements"]])

@@ -1,6 +1,6 @@
 """The paper's collision-avoidance law (eqs 13-15) and joining function (eq 16), plus our variant.
 
-These are the laws themselves, free of any robot model: the caller (``scabench.dance``) decides
+These are the laws themselves, free of any robot model: the caller (``scabench.motion.dance``) decides
 which joint each one adjusts and in which direction "away" lies.
 
 Units follow the paper: the distance ``d`` enters eqs (13), (15) and (16) in **centimetres**; the

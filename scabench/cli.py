@@ -17,7 +17,7 @@ import sys
 import threading
 from pathlib import Path
 
-from .data import ClipNotFoundError
+from scabench.motion.data import ClipNotFoundError
 
 __all__ = ["main", "build_parser"]
 
@@ -115,11 +115,11 @@ def _add_execution(p):
 def _cmd_accuracy(args) -> int:
     import pandas as pd
 
-    from .accuracy import accuracy_units, summarize
-    from .atomic import atomic_write_csv, atomic_write_json
-    from .cases import load_families
-    from .units import run_units
-    from .watchdog import check_call_timeout
+    from scabench.atomic import atomic_write_csv, atomic_write_json
+    from scabench.runs.units import run_units
+    from scabench.verify.accuracy import accuracy_units, summarize
+    from scabench.verify.cases import load_families
+    from scabench.verify.watchdog import check_call_timeout
 
     check_call_timeout(args.call_timeout, "--call-timeout")
     check_call_timeout(args.warm_up_timeout, "--warm-up-timeout")
@@ -166,7 +166,7 @@ def _format_summary(summary) -> str:
 
 
 def _check_backends(names, flag: str = "--backends") -> None:
-    from .backends import BackendUnavailable, get_backend
+    from scabench.backends import BackendUnavailable, get_backend
 
     for name in names:
         try:
@@ -196,7 +196,7 @@ def _add_hunt(sub):
 
 
 def _add_call_limits(p, what="a backend query"):
-    from .watchdog import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S
+    from scabench.verify.watchdog import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S
 
     p.add_argument("--call-timeout", type=_positive_float, default=DEFAULT_CALL_TIMEOUT_S, metavar="SECONDS",
                    help=f"{what} still running after this long is abandoned and recorded as a "
@@ -206,7 +206,7 @@ def _add_call_limits(p, what="a backend query"):
 
 
 def _add_time_limits(p, per_run=None, per_run_help=""):
-    from .hunt import DEFAULT_TIME_LIMIT_S
+    from scabench.verify.hunt import DEFAULT_TIME_LIMIT_S
 
     _add_call_limits(p)
     p.add_argument("--in-process", action="store_true",
@@ -233,8 +233,8 @@ def _cmd_hunt(args) -> int:
     import pandas as pd
     from tqdm import tqdm
 
-    from .backends import get_backend
-    from .hunt import hunt_pair
+    from scabench.backends import get_backend
+    from scabench.verify.hunt import hunt_pair
 
     _check_backends([args.backend], "--backend")
     backend = get_backend(args.backend)
@@ -257,7 +257,7 @@ def _wrap(text: str) -> str:
 
 
 def _add_properties(sub):
-    from .properties import DEFAULT_BUDGET, PROPERTIES
+    from scabench.verify.properties import DEFAULT_BUDGET, PROPERTIES
 
     p = sub.add_parser(
         "properties",
@@ -295,8 +295,8 @@ def _add_properties(sub):
 
 
 def _cmd_properties(args) -> int:
-    from .atomic import atomic_write_csv, atomic_write_json
-    from .properties import conformance_summary, run_properties
+    from scabench.atomic import atomic_write_csv, atomic_write_json
+    from scabench.verify.properties import conformance_summary, run_properties
 
     _check_backends([args.backend], "--backend")
     safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in args.backend)
@@ -321,7 +321,7 @@ def _cmd_properties(args) -> int:
 
 
 def _add_dance(sub):
-    from .dance import READINGS, VARIANTS
+    from scabench.motion.dance import READINGS, VARIANTS
 
     readings = "; ".join(f"{r.name}: {r.rests_on}" for r in READINGS.values())
     p = sub.add_parser(
@@ -357,9 +357,9 @@ def _add_offline(p):
 def _cmd_dance(args) -> int:
     import numpy as np
 
-    from .dance import DanceConfig
-    from .dance_run import run_dance
-    from .data import resolve_clip
+    from scabench.motion.dance import DanceConfig
+    from scabench.motion.dance_units import run_dance
+    from scabench.motion.data import resolve_clip
 
     _check_writable(Path(args.out))
     resolve_clip(args.clip)  # a shipped clip's checksum is verified even when its units are reused
@@ -395,13 +395,16 @@ def _add_run(sub):
     p.add_argument("--force", action="store_true", help="replace an existing report of the same name")
     p.add_argument("--workers", type=_POSITIVE_INT, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--benchmarks", metavar="JSON", default=None,
+                   help="a pytest-benchmark JSON (`make bench-check` writes .benchmarks/check.json) whose kernel/coal "
+                   "ratios the report's performance-targets section shows")
     _add_offline(p)
     p.set_defaults(func=_cmd_run)
 
 
 def _cmd_run(args) -> int:
-    from .lock import LOCK_NAME, FolderLock
-    from .report import REPORT_MARKERS, _check_name, _command, run_suite
+    from scabench.report.run import REPORT_MARKERS, _check_name, _command, run_suite
+    from scabench.runs.lock import LOCK_NAME, FolderLock
 
     _check_name(args.name)
     if not all(ch.isascii() and (ch.isalnum() or ch in "-_.") for ch in args.name):
@@ -424,7 +427,7 @@ def _cmd_run(args) -> int:
                 shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
         # the folder is vetted and holds only the lock: run_suite continues it (nothing to continue when fresh)
         out = run_suite(args.out, args.name, quick=args.quick, seed=args.seed, resume=True, force=False,
-                        workers=args.workers, progress=not args.no_progress,
+                        workers=args.workers, progress=not args.no_progress, benchmarks=args.benchmarks,
                         argv=_command(args.out, args.name, args.quick, args.seed, args.resume, args.force,
                                       args.workers))
     print(f"wrote {out / 'report.md'} and {out / 'report.html'}")
@@ -443,7 +446,7 @@ def _check_writable(folder: Path) -> None:
 
 
 def _cmd_backends(args) -> int:
-    from .backends import available_backends
+    from scabench.backends import available_backends
 
     for name, status in available_backends().items():
         state = status.version if status.available else f"unavailable: {status.reason}"
@@ -481,7 +484,7 @@ def _on_sigterm(signum, frame):
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from .data import OFFLINE_ENV_VAR
+    from scabench.motion.data import OFFLINE_ENV_VAR
 
     offline_before = os.environ.get(OFFLINE_ENV_VAR)
     if getattr(args, "offline", False):

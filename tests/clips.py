@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from scabench.data import clip_path
+from scabench.motion.data import clip_path
 
 QUICK_CLIP = "cmu_131_01_start_walk_stop"
 

@@ -5,7 +5,7 @@ when ``CI`` is set and ``dev`` otherwise):
 
 - ``dev`` (default): 50 examples per property, random seeds (a failing example is kept in the local
   ``.hypothesis`` database and replayed first).
-- ``ci``: 100 examples, ``derandomize=True`` so every CI run explores the same examples.
+- ``ci``: 40 examples, ``derandomize=True`` so every CI run explores the same examples.
 - ``smoke`` (opt-in): 10 examples without shrinking, for a quick look at a kernel in progress.
 
 Both use ``deadline=None``: the first call of a numba kernel includes its JIT compilation, which

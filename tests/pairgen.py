@@ -46,6 +46,7 @@ from oracle import oracle_signed_distance
 
 import reference_impl as ri
 from reference_impl import PAIR_KINDS
+from scabench.geometry import random_rotations
 
 __all__ = [
     "EQUIVALENCES",
@@ -61,7 +62,6 @@ __all__ = [
     "translate",
     "concatenate",
     "build_shape",
-    "rotation_from_quaternion",
 ]
 
 KINDS = ("sphere", "capsule", "ellipsoid", "elliptical_capsule")
@@ -120,28 +120,6 @@ class _Raw:
         return self.semi_axes.min(axis=1)
 
 
-def rotation_from_quaternion(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices from quaternions (w, x, y, z) of shape (N, 4) (normalised here)."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-def _random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
-    q = rng.normal(size=(n, 4))
-    while np.any(bad := np.linalg.norm(q, axis=1) < 1e-3):
-        q[bad] = rng.normal(size=(int(bad.sum()), 4))
-    return rotation_from_quaternion(q)
-
-
 def _frame_with_axis(rng: np.random.Generator, axis: np.ndarray) -> np.ndarray:
     """Rotations (N, 3, 3) whose column 2 is the unit ``axis`` (N, 3), random spin about it."""
     z = axis / np.linalg.norm(axis, axis=1, keepdims=True)
@@ -174,7 +152,7 @@ def random_shapes(kind: str, n: int, rng: np.random.Generator, *, hard: float = 
         Parameters with per-shape ``tags`` naming the modifiers applied.
     """
     center = rng.uniform(-0.6, 0.6, size=(n, 3))
-    rotation = _random_rotations(rng, n)
+    rotation = random_rotations(rng, n)
     axes = np.exp(rng.uniform(np.log(SIZE_MIN), np.log(SIZE_MAX), size=(n, 3)))
     half = 0.5 * rng.uniform(LENGTH_MIN, LENGTH_MAX, size=n)
     tags = [[] for _ in range(n)]

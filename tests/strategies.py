@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 from hypothesis import strategies as st
-from pairgen import LENGTH_MAX, SIZE_MAX, SIZE_MIN, rotation_from_quaternion
+from pairgen import LENGTH_MAX, SIZE_MAX, SIZE_MIN
 
 import reference_impl as ri
+from scabench.geometry import quaternion_to_matrix
 
 __all__ = [
     "quaternions",
@@ -44,7 +45,7 @@ def quaternions() -> st.SearchStrategy[np.ndarray]:
 
 def rotations() -> st.SearchStrategy[np.ndarray]:
     """Rotation matrices (3, 3) with det +1, from :func:`quaternions`."""
-    return quaternions().map(rotation_from_quaternion)
+    return quaternions().map(lambda q: quaternion_to_matrix(q / np.linalg.norm(q)))
 
 
 def unit_vectors() -> st.SearchStrategy[np.ndarray]:

@@ -16,13 +16,13 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
 import reference_impl as ri
-from scabench.accuracy import TIMING_COLUMNS, accuracy_unit, accuracy_units, summarize
 from scabench.backends import BackendUnavailable, get_backend
 from scabench.backends.tessellation import tessellate
-from scabench.cases import load_family
-from scabench.overlap import bounding_ball, surface_residual
-from scabench.strategies import pairs
-from scabench.units import Unit, run_units, unit_paths
+from scabench.runs.units import Unit, run_units, unit_paths
+from scabench.verify.accuracy import TIMING_COLUMNS, accuracy_unit, accuracy_units, summarize
+from scabench.verify.cases import load_family
+from scabench.verify.overlap import bounding_ball, surface_residual
+from scabench.verify.strategies import pairs
 
 #: Generated pairs per distance category in the small families (5 categories).
 PER_CATEGORY = 2

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from scabench import benchcheck
-from scabench.benchcheck import Row, compare, failed, format_table, load_results, merge_best
+from scabench.perf import benchcheck
+from scabench.perf.benchcheck import Row, compare, failed, format_table, load_results, merge_best
 
 
 def entry(ratio, ns=10_000.0, coal=1e6, nodeid="tests/benchmarks/x.py::t"):

@@ -24,10 +24,11 @@ from oracle import (
 )
 from pairgen import DEFAULT_N as SHARED_N
 from pairgen import DEFAULT_SEED as SHARED_SEED
-from pairgen import EQUIVALENCES, build_shape, cached_pairs, random_shapes, rotation_from_quaternion, translate
+from pairgen import EQUIVALENCES, build_shape, cached_pairs, random_shapes, translate
 
 import reference_impl as ri
 from reference_impl import PAIR_KINDS
+from scabench.geometry import random_rotations
 
 LD = np.longdouble
 ORACLE_REL = 1e-11  # oracle accuracy target, relative to the size of the shapes
@@ -171,10 +172,6 @@ def point_elliptical_capsule_gap(q, e, h, iters: int = 70) -> np.ndarray:
         left = f(c) <= f(d)
         lo, hi = np.where(left, lo, c), np.where(left, d, hi)
     return np.minimum.reduce([f(0.5 * (lo + hi)), f(-np.asarray(h, float)), f(np.asarray(h, float))])
-
-
-def _random_rotations(rng, n):
-    return rotation_from_quaternion(rng.normal(size=(n, 4)))
 
 
 # ==============================================================================================
@@ -365,7 +362,7 @@ def _others(kind: str, n: int, seed: int, around: np.ndarray):
 def _equivalent_pairs(name: str, n: int, rng):
     """(special form, plain form) batches describing the same bodies."""
     c = rng.uniform(-0.5, 0.5, (n, 3))
-    R = _random_rotations(rng, n)
+    R = random_rotations(rng, n)
     r = np.exp(rng.uniform(np.log(0.005), np.log(0.25), n))
     axes = np.exp(rng.uniform(np.log(0.005), np.log(0.25), (n, 3)))
     h = rng.uniform(0.005, 0.25, n)
@@ -477,7 +474,7 @@ def test_oracle_sphere_capsule_against_segment_distance():
 
 
 def _ellipsoid_sphere_cases(rng, n):
-    R = _random_rotations(rng, n)
+    R = random_rotations(rng, n)
     axes = np.exp(rng.uniform(np.log(0.005), np.log(0.25), (n, 3)))
     flat = rng.random(n) < 0.3
     axes[flat, 2] = axes[flat, :2].max(axis=1) / 20.0  # 20:1
@@ -515,7 +512,7 @@ def test_oracle_elliptical_capsule_sphere_against_eberly():
 def test_oracle_round_elliptical_capsule_against_segment_distance():
     rng = np.random.default_rng(26)
     n = 96
-    R = _random_rotations(rng, n)
+    R = random_rotations(rng, n)
     c = rng.uniform(-0.3, 0.3, (n, 3))
     rr, r = np.exp(rng.uniform(np.log(0.005), np.log(0.25), (2, n)))
     h = rng.uniform(0.0, 0.25, n)
@@ -571,7 +568,7 @@ def test_closest_points_on_spheres():
 
 def test_surface_residual_is_zero_on_surfaces_and_measures_offsets():
     rng = np.random.default_rng(28)
-    R = _random_rotations(rng, 1)[0]
+    R = random_rotations(rng, 1)[0]
     axes = np.array([0.2, 0.05, 0.01])
     E = ri.Ellipsoid([0.1, 0.0, 0.0], R, axes)
     EC = ri.EllipticalCapsule([0.1, 0.0, 0.0], R, axes, 0.3)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from reference_impl.avoidance import avoidance_angle, blended_joining_angle, joining_angle
-from scabench.dance import VARIANTS, PairEvaluator, correct_trajectory
-from scabench.dance_run import METRIC_KEYS, run_dance
-from scabench.humanoid import load_humanoid
-from scabench.humanoid.volumes import volume_poses
+from scabench.motion.dance import VARIANTS, PairEvaluator, correct_trajectory
+from scabench.motion.dance_units import METRIC_KEYS, run_dance
+from scabench.motion.humanoid import load_humanoid
+from scabench.motion.humanoid.volumes import volume_poses
 
 FPS = 120.0
 
@@ -140,7 +140,7 @@ def test_each_reading_at_the_band_edge_as_the_text_predicts(model, variant, jump
     """A forearm approaching the torso and retreating through d_t = 2 cm: the step of the correction where
     the distance crosses d_t. The paper says the joining function "removes the discontinuities"; eq (16)
     as written moves the discontinuity from contact to d_t, of size theta_col (f - d_t) = 0.5 theta_col."""
-    from scabench.dance import DanceConfig, scope_rows
+    from scabench.motion.dance import DanceConfig, scope_rows
 
     q = approach_and_retreat(model, depth_gain=0.45)
     theta = np.deg2rad(2.0)
@@ -165,7 +165,7 @@ def test_each_reading_at_the_band_edge_as_the_text_predicts(model, variant, jump
 def test_the_band_reading_replaces_eq13_inside_the_band(model):
     """Inside |d| < d_t the band reading applies eq (16) alone: at contact it adds f theta_col = 2.5 theta_col
     where eq (13) would add theta_col (|d| + 1) / d_S."""
-    from scabench.dance import DanceConfig, scope_rows
+    from scabench.motion.dance import DanceConfig, scope_rows
 
     q = approach_and_retreat(model, depth_gain=0.45)
     cfg = DanceConfig()
@@ -192,7 +192,7 @@ def test_accumulating_reading_carries_a_correction_into_the_next_frames(model):
 def test_the_hanging_arm_distance_is_the_geometric_distance(model):
     """No allowance: the upper arm hangs glenohumeral_gap = 2 cm clear of the upper torso, as the geometry says."""
     import reference_impl as ri
-    from scabench.humanoid.volumes import shape_batch
+    from scabench.motion.humanoid.volumes import shape_batch
 
     zero = volume_poses(model, model.zero_posture())
     row = next(r for r, (a, b) in enumerate(model.pair_names) if {a, b} == {"left_upper_arm", "upper_torso"})
@@ -205,7 +205,7 @@ def test_the_hanging_arm_distance_is_the_geometric_distance(model):
 
 
 def test_filtered_jerk_of_a_cubic_is_its_constant_jerk():
-    from scabench.motion_metrics import jerk, lowpass
+    from scabench.motion.metrics import jerk, lowpass
 
     t = np.arange(0, 4.0, 1 / FPS)
     q = (0.3 * t**3 - 0.5 * t**2 + 0.2 * t + 0.1)[:, None]
@@ -219,7 +219,7 @@ def test_filtered_jerk_of_a_cubic_is_its_constant_jerk():
 
 
 def test_correction_events_give_entry_and_exit_jumps():
-    from scabench.motion_metrics import correction_events, smoothness_metrics
+    from scabench.motion.metrics import correction_events, smoothness_metrics
 
     c = np.zeros((20, 2))
     c[5:9, 1] = [0.1, 0.11, 0.105, 0.05]

@@ -1,11 +1,11 @@
-"""scabench.figures: every figure function returns PNG bytes, also for empty inputs."""
+"""scabench.report.figures: every figure function returns PNG bytes, also for empty inputs."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from scabench import figures
-from scabench.humanoid import load_humanoid
+from scabench.motion.humanoid import load_humanoid
+from scabench.report import figures
 
 PNG = b"\x89PNG"
 
@@ -37,7 +37,7 @@ def test_humanoid_figures(model):
 
 def test_time_series_figures():
     t = np.linspace(0, 2, 50)
-    series = {"no avoidance": 3 * np.sin(t), "avoid": 1 + np.sin(t) ** 2, "ours": 2 + 0 * t}
+    series = {"no avoidance": 3 * np.sin(t), "avoid": 1 + np.sin(t) ** 2, "iterate+smooth_join": 2 + 0 * t}
     assert figures.distance_over_time_figure(t, series, band=2.0, title="Fig. 3").startswith(PNG)
     names = ["left_shoulder_abduction", "left_elbow"]
     angles = {"avoid": np.c_[10 * t, 20 * t], "avoid+join": np.c_[5 * t, 15 * t]}

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import reference_impl as ri
-from scabench.accuracy import accuracy_unit
-from scabench.cases import load_family
-from scabench.found import save_found_case
-from scabench.hunt import hunt_pair
+from scabench.verify.accuracy import accuracy_unit
+from scabench.verify.cases import load_family
+from scabench.verify.found import save_found_case
+from scabench.verify.hunt import hunt_pair
 
 MINIMAL = "hunt: minimal pair"
 #: A watched query not answered after this long is a timeout (seconds; short for the tests).
@@ -117,7 +117,7 @@ def test_the_accuracy_suite_replays_a_timeout_case_under_a_time_limit(tmp_path, 
                     tmp_path)
     path = save_found_case("sleepy", "test", ("sphere", "sphere"), "separated", sphere,
                            sphere.translated([0.5, 0.0, 0.0]), {"kind": "hunt"}, tmp_path)
-    monkeypatch.setattr("scabench.accuracy.REPLAY_CALL_TIMEOUT_S", TEST_CALL_TIMEOUT_S)
+    monkeypatch.setattr("scabench.verify.accuracy.REPLAY_CALL_TIMEOUT_S", TEST_CALL_TIMEOUT_S)
     started = time.monotonic()
     rows = accuracy_unit(str(path), f"{HERE}:make_hanging", 0).set_index("case_id")
     assert time.monotonic() - started < HANG_S

@@ -14,8 +14,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from scabench import cli
-from scabench.cases import load_family
-from scabench.data import ClipNotFoundError, clip_path, load_clip_registry
+from scabench.motion.data import ClipNotFoundError, clip_path, load_clip_registry
+from scabench.verify.cases import load_family
 
 FAMILY = """\
 schema_version = 1

@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 
 from scabench import cli
-from scabench.lifecycle import make_temp_folder, pid_alive
+from scabench.runs.lifecycle import make_temp_folder, pid_alive
 
 PLUGIN = '''\
 import math
@@ -198,7 +198,7 @@ ORPHAN_SCRIPT = textwrap.dedent("""\
     import time
     from pathlib import Path
     import pandas as pd
-    from scabench.units import Unit, run_units
+    from scabench.runs.units import Unit, run_units
 
     def stuck(folder, i):
         Path(folder, f"worker{i}.pid").write_text(str(os.getpid()))
@@ -288,7 +288,7 @@ def crashing_unit(value: int) -> pd.DataFrame:
 
 
 def test_a_unit_that_crashes_its_pool_worker_is_a_failure_not_an_exception(tmp_path):
-    from scabench.units import Unit, run_units
+    from scabench.runs.units import Unit, run_units
 
     failures: list = []
     units = [Unit("t", f"u{i}", crashing_unit, {"value": i}) for i in range(2)]

@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 from blocks import assert_rows_identical, origin_pairs
 from hypothesis import given, settings
-from pairgen import CATEGORIES, DEFAULT_N, DEFAULT_SEED, _random_rotations, build_shape, cached_pairs, random_shapes
+from pairgen import CATEGORIES, DEFAULT_N, DEFAULT_SEED, build_shape, cached_pairs, random_shapes
 
 from reference_impl._kernels.one_ellipsoid import ec_round_rows
 from reference_impl._kernels.one_ellipsoid_block import BLOCK, ec_round_batch, ec_round_batch_parallel
 from reference_impl.distance import _elliptic, _round
+from scabench.geometry import random_rotations
 
 ROUND = ("sphere", "capsule")
 ELLIPTIC = ("ellipsoid", "elliptical_capsule")
@@ -77,7 +78,7 @@ def test_axis_aligned_and_degenerate_cases_match_the_scalar_kernel():
         for kernel in (ec_round_batch, ec_round_batch_parallel):
             assert_rows_identical(kernel, ec_round_rows, (np.zeros((n, 3)), R, D, h, p0, p1, r), (flip,))
     rng = np.random.default_rng(22)
-    Q = _random_rotations(rng, n)
+    Q = random_rotations(rng, n)
     shift = rng.normal(size=(n, 3))
     moved = (shift, Q, D, h, shift + np.einsum("nij,nj->ni", Q, p0), shift + np.einsum("nij,nj->ni", Q, p1), r)
     assert_rows_identical(ec_round_batch, ec_round_rows, moved, (False,))
@@ -87,7 +88,7 @@ def test_extreme_sizes_match_the_scalar_kernel():
     """Sizes where the point-conic code rescales by a power of two (left to the scalar code)."""
     n, D, h, p0, p1, r = _axis_aligned_rows()
     rng = np.random.default_rng(23)
-    Q = _random_rotations(rng, n)
+    Q = random_rotations(rng, n)
     for scale in (1e-170, 1e-34, 1e34, 1e170):
         args = (np.zeros((n, 3)), Q, D * scale, h * scale, np.einsum("nij,nj->ni", Q, p0) * scale,
                 np.einsum("nij,nj->ni", Q, p1) * scale, r * scale)

@@ -9,10 +9,10 @@ must be identical, on random batches and on the cases that leave the vectorised 
 import numpy as np
 from blocks import assert_rows_identical, origin_pairs
 from hypothesis import given, settings
-from pairgen import _random_rotations
 
 from reference_impl._kernels.paper_block import BLOCK, paper_ec_capsule_batch
 from reference_impl._kernels.paper_kernels import paper_ec_capsule_rows
+from scabench.geometry import random_rotations
 
 
 def _assert_same_as_rows(center, R, D, h, p0, p1, r):
@@ -21,7 +21,7 @@ def _assert_same_as_rows(center, R, D, h, p0, p1, r):
 
 def _random_batch(rng, n, scale=1.0):
     center = rng.normal(size=(n, 3)) * 0.3 * scale
-    R = _random_rotations(rng, n)
+    R = random_rotations(rng, n)
     D = rng.uniform(0.02, 0.2, (n, 3)) * scale
     h = np.where(rng.random(n) < 0.3, 0.0, rng.uniform(0.0, 0.2, n)) * scale
     mid = rng.normal(size=(n, 3)) * 0.3 * scale
@@ -70,7 +70,7 @@ def test_axis_aligned_cases_match_the_scalar_kernel():
     _assert_same_as_rows(center, R, D, h, p0, p1, r)
     # The same pairs moved and turned as a whole.
     rng = np.random.default_rng(13)
-    Q = _random_rotations(rng, n)
+    Q = random_rotations(rng, n)
     shift = rng.normal(size=(n, 3))
     _assert_same_as_rows(shift, Q, D, h, shift + np.einsum("nij,nj->ni", Q, p0), shift + np.einsum("nij,nj->ni", Q, p1), r)
 

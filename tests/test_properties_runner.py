@@ -1,4 +1,4 @@
-"""The property runner (scabench.properties) and its independent overlap test (scabench.overlap).
+"""The property runner (scabench.verify.properties) and its independent overlap test (scabench.verify.overlap).
 
 - the exact reference passes every property on every pair type;
 - a peer's known asymmetry (FCL's signed GJK/EPA path on capsule-ellipsoid) is detected, and the
@@ -23,10 +23,11 @@ from hypothesis import HealthCheck, given, settings
 import reference_impl as ri
 from scabench.backends import BackendUnavailable, get_backend
 from scabench.backends.base import NoSignedDistance
-from scabench.cases import load_family, quaternion_to_matrix
 from scabench.cli import main
-from scabench.overlap import implicit, overlap, support, surface_residual
-from scabench.properties import (
+from scabench.geometry import quaternion_to_matrix
+from scabench.verify.cases import load_family
+from scabench.verify.overlap import implicit, overlap, support, surface_residual
+from scabench.verify.properties import (
     COLUMNS,
     EXACT_TOLERANCES,
     PROPERTIES,
@@ -38,7 +39,7 @@ from scabench.properties import (
     evaluate,
     run_properties,
 )
-from scabench.strategies import pairs
+from scabench.verify.strategies import pairs
 
 #: Examples per property and pair type for the reference (10 pair types, 54 checks; about 10 s).
 REFERENCE_BUDGET = 10
@@ -53,7 +54,7 @@ FCL_CALL_TIMEOUT_S = 1.0
 #: The same for coal on ellipsoid-ellipsoid (measured: 8.6e-5 m at budget 50, seed 1).
 COAL_BUDGET = 50
 COAL_SEED = 1
-#: The issue reports asymmetries up to ~5e-4 m (FCL, ellipsoid-capsule) and ~7e-5 m (coal,
+#: Asymmetries of up to ~5e-4 m (FCL, ellipsoid-capsule) and ~7e-5 m (coal,
 #: ellipsoid-ellipsoid); the search must find at least this, twice the solver tolerance (1e-5 m).
 PEER_ASYMMETRY_M = 2e-5
 #: Budget of the tests with a fake backend.

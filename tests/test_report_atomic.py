@@ -12,7 +12,7 @@ import pytest
 
 from scabench import atomic
 from scabench.atomic import atomic_write_bytes, atomic_write_csv, atomic_write_json, atomic_write_text
-from scabench.units import Unit, run_units, unit_paths
+from scabench.runs.units import Unit, run_units, unit_paths
 
 
 class InjectedFailure(Exception):
@@ -146,22 +146,22 @@ def test_changed_arguments_are_recomputed(tmp_path):
 
 def test_a_unit_whose_record_was_not_written_is_recomputed(tmp_path, monkeypatch):
     """A failure between a unit's CSV and its record: the unit is not counted as finished."""
-    import scabench.units
+    import scabench.runs.units
 
     counter = tmp_path / "calls.txt"
-    real_json = scabench.units.atomic_write_json
+    real_json = scabench.runs.units.atomic_write_json
 
     def failing_record(path, obj):
         if obj["key"] == "u2":
             raise InjectedFailure("killed between the table and its record")
         return real_json(path, obj)
 
-    monkeypatch.setattr(scabench.units, "atomic_write_json", failing_record)
+    monkeypatch.setattr(scabench.runs.units, "atomic_write_json", failing_record)
     with pytest.raises(InjectedFailure):
         run_units(_units(counter), tmp_path, workers=1, progress=False)
     csv, record = unit_paths(tmp_path, _units(counter)[2])
     assert csv.exists() and not record.exists()
-    monkeypatch.setattr(scabench.units, "atomic_write_json", real_json)
+    monkeypatch.setattr(scabench.runs.units, "atomic_write_json", real_json)
     frames = run_units(_units(counter), tmp_path, workers=1, progress=False)
     assert _runs(counter) == [0, 1, 2, 2, 3]
     assert sorted(frames) == ["u0", "u1", "u2", "u3"]

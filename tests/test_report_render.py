@@ -2,8 +2,8 @@
 
 import pandas as pd
 
-from scabench.claims import dance_claims, theta_range
-from scabench.report_render import markdown_table
+from scabench.report.claims import dance_claims, theta_range
+from scabench.report.render import markdown_table
 
 
 def test_markdown_cells_are_escaped():

@@ -31,10 +31,10 @@ from pathlib import Path
 import pytest
 
 from scabench import cli
-from scabench.cases import default_family_paths
-from scabench.data import CMU_CREDIT, load_clip_registry
-from scabench.hunt import NOISE_M
-from scabench.report import MANIFEST_KEYS, REPO_ROOT, TABLES, TIMING_COLUMNS
+from scabench.motion.data import CMU_CREDIT, load_clip_registry
+from scabench.report.run import MANIFEST_KEYS, REPO_ROOT, TABLES, TIMING_COLUMNS
+from scabench.verify.cases import default_family_paths
+from scabench.verify.hunt import NOISE_M
 
 PNG = b"\x89PNG\r\n\x1a\n"
 QUICK_CLIP = "cmu_131_01_start_walk_stop"
@@ -164,7 +164,7 @@ def test_quick_run_tables_hold_every_section(quick_report):
     import pandas as pd
 
     import reference_impl as ri
-    from scabench.suite import QUICK_BACKENDS
+    from scabench.report.plan import QUICK_BACKENDS
 
     accuracy = pd.read_csv(quick_report / "accuracy.csv")
     assert set(accuracy.backend) == set(QUICK_BACKENDS)
@@ -419,7 +419,7 @@ def test_report_name_must_be_a_plain_folder_name(tmp_path, name):
 def report_without_data(tmp_path_factory):
     """A forced quick run over an old report, with no clip anywhere and coal 'not installed'."""
     import scabench.backends
-    import scabench.data
+    import scabench.motion.data
     from scabench.backends import BackendUnavailable
 
     root = tmp_path_factory.mktemp("nodata")
@@ -440,8 +440,8 @@ def report_without_data(tmp_path_factory):
     empty = tmp_path_factory.mktemp("empty-data")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SCABENCH_DATA", str(empty))
-        mp.setattr(scabench.data, "cache_dir", lambda: empty / "cache")
-        mp.setattr(scabench.data, "_download", no_download)
+        mp.setattr(scabench.motion.data, "cache_dir", lambda: empty / "cache")
+        mp.setattr(scabench.motion.data, "_download", no_download)
         mp.setattr(scabench.backends, "get_backend", get_backend)
         code, out, err = _run_cli(_quick(root, "nodata", "--force"))
     return old, code, out, err

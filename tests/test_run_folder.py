@@ -15,12 +15,12 @@ import pytest
 from clips import short_clip
 
 from scabench import cli
-from scabench.dance_run import clip_label
-from scabench.lock import LOCK_NAME, FolderBusy, FolderLock
+from scabench.motion.dance_units import clip_label
+from scabench.runs.lock import LOCK_NAME, FolderBusy, FolderLock
 
 #: How long to wait for the lock-holding helper process to start (seconds); polled, generous.
 HELPER_START_S = 120
-HOLDER = ("import sys, time\nfrom scabench.lock import FolderLock\nFolderLock(sys.argv[1]).acquire()\n"
+HOLDER = ("import sys, time\nfrom scabench.runs.lock import FolderLock\nFolderLock(sys.argv[1]).acquire()\n"
           "print('held', flush=True)\ntime.sleep(600)\n")
 
 

@@ -17,10 +17,10 @@ import pandas as pd
 import pytest
 from clips import QUICK_CLIP, short_clip
 
-import scabench.units
+import scabench.runs.units
 from scabench import cli
-from scabench.data import clip_path
-from scabench.units import Unit, run_units, unit_dependencies, unit_paths
+from scabench.motion.data import clip_path
+from scabench.runs.units import Unit, run_units, unit_dependencies, unit_paths
 
 
 def reading_unit(counter: str, source: str) -> pd.DataFrame:
@@ -63,7 +63,7 @@ def test_a_changed_input_file_is_recomputed_and_an_unchanged_one_reused(tmp_path
     assert _runs(counter) == 2
     assert _reused(out) == []
     record = json.loads(unit_paths(out, units[0])[1].read_text())
-    assert record["dependencies"]["inputs"] == {str(source): scabench.units.file_sha256(source)}
+    assert record["dependencies"]["inputs"] == {str(source): scabench.runs.units.file_sha256(source)}
 
 
 def test_a_declared_input_is_part_of_the_key(tmp_path):
@@ -91,9 +91,9 @@ def test_a_library_version_change_recomputes(tmp_path, monkeypatch):
     source.write_text("1")
     units = [Unit("test", "u", reading_unit, {"counter": str(counter), "source": str(source)})]
     run_units(units, out, workers=1, progress=False)
-    real = scabench.units._environment()
+    real = scabench.runs.units._environment()
     changed = {**real, "versions": {**real["versions"], "coal": "0.0.0-other"}}
-    monkeypatch.setattr(scabench.units, "_environment", lambda: changed)
+    monkeypatch.setattr(scabench.runs.units, "_environment", lambda: changed)
     run_units(units, out, workers=1, progress=False)
     assert _runs(counter) == 2
 
@@ -171,7 +171,7 @@ def test_dance_on_a_replaced_clip_is_recomputed(tmp_path):
 
 
 def test_a_damaged_shipped_clip_is_checked_again_when_its_units_are_reused(tmp_path, monkeypatch):
-    from scabench.data import load_clip_registry
+    from scabench.motion.data import load_clip_registry
 
     entry = load_clip_registry()[QUICK_CLIP]
     data = tmp_path / "data"

@@ -15,10 +15,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from scabench.accuracy import accuracy_unit, summarize
 from scabench.backends import get_backend
-from scabench.cases import FAMILY_DIR, load_family
-from scabench.properties import run_properties
+from scabench.verify.accuracy import accuracy_unit, summarize
+from scabench.verify.cases import FAMILY_DIR, load_family
+from scabench.verify.properties import run_properties
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 NAIVE = "examples.naive_backend:make_backend"

@@ -8,7 +8,7 @@ DistanceResult(...) | Unsupported(...) | NoSignedDistance(...)
 Importing this package imports no collision library; adapters load on first use.
 """
 
-from .base import (
+from scabench.backends.base import (
     NO_SIGNED_CODES,
     Backend,
     BackendBase,
@@ -19,7 +19,7 @@ from .base import (
     describe,
     distance_batch,
 )
-from .registry import (
+from scabench.backends.registry import (
     BUILTIN_BACKENDS,
     TESSELLATED_BACKENDS,
     BackendStatus,

@@ -24,11 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from reference_impl.shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
+from scabench.geometry import frame_from_axis
 
 __all__ = [
     "Frame",
     "local_frame",
-    "frame_from_axis",
     "bounding_sphere",
     "outward_normal",
     "support_local",
@@ -63,33 +63,6 @@ class Frame:
     def to_local(self, points: np.ndarray) -> np.ndarray:
         """World points, shape (M, 3), to local points, shape (M, 3)."""
         return (points - self.translation) @ self.rotation
-
-
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (``np.cross`` costs ~20 us per call on single vectors)."""
-    return np.array([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
-
-
-def frame_from_axis(axis: np.ndarray) -> np.ndarray:
-    """A deterministic rotation whose third column is ``axis``.
-
-    Parameters
-    ----------
-    axis : array, shape (3,)
-        Unit vector.
-
-    Returns
-    -------
-    rotation : array, shape (3, 3)
-        Orthonormal, det +1, ``rotation[:, 2] == axis``.
-    """
-    z = np.asarray(axis, dtype=np.float64)
-    helper = np.zeros(3)
-    helper[int(np.argmin(np.abs(z)))] = 1.0  # the world axis least aligned with z
-    x = _cross(helper, z)
-    x /= np.sqrt(x @ x)
-    y = _cross(z, x)
-    return np.array([x, y, z]).T
 
 
 def _require_single(shape: Shape, name: str) -> None:

@@ -24,8 +24,7 @@ import numpy as np
 
 from reference_impl.result import DistanceResult
 from reference_impl.shapes import SHAPE_KINDS, Shape
-
-from ._geometry import bounding_sphere, outward_normal
+from scabench.backends._geometry import bounding_sphere, outward_normal
 
 __all__ = [
     "SHAPE_KINDS",

@@ -34,10 +34,9 @@ import coal  # noqa: E402  (the registry imports this module only when coal is i
 import numpy as np
 
 from reference_impl.shapes import Shape
-
-from ._geometry import Frame, local_frame
-from .base import BackendBase, NoSignedDistance, Outcome
-from .tessellation import DEFAULT_LEVEL, LocalMesh, Tessellation, check_level, tessellate
+from scabench.backends._geometry import Frame, local_frame
+from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
+from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, Tessellation, check_level, tessellate
 
 __all__ = ["CoalSettings", "SETTINGS", "CoalPrimitiveBackend", "CoalMeshBackend", "library_version",
            "REQUEST_OPTIONS"]

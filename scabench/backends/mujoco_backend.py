@@ -30,10 +30,9 @@ import mujoco  # noqa: E402  (the registry imports this module only when mujoco 
 import numpy as np
 
 from reference_impl.shapes import Shape
-
-from ._geometry import Frame, bounding_sphere, local_frame
-from .base import BackendBase, NoSignedDistance, Outcome
-from .tessellation import DEFAULT_LEVEL, LocalMesh, check_level, tessellate
+from scabench.backends._geometry import Frame, bounding_sphere, local_frame
+from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
+from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, check_level, tessellate
 
 __all__ = ["MujocoSettings", "SETTINGS", "MujocoPrimitiveBackend", "MujocoMeshBackend", "library_version"]
 
@@ -144,7 +143,7 @@ class _MujocoBase(BackendBase):
         self.version = library_version()
 
     def _run(self, A: Shape, B: Shape, model, data, fa: Frame, fb: Frame) -> Outcome:
-        # models are shared between backends: set every option, ours or MuJoCo's default
+        # models are shared between backends: set every option, this adapter's or MuJoCo's default
         defaults = mujoco.MjOption()
         for key in MODEL_OPTIONS:
             setattr(model.opt, key, self.options.get(key, getattr(defaults, key)))

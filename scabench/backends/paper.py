@@ -9,7 +9,7 @@ harness lists the others as unsupported instead of querying them.
 
 from __future__ import annotations
 
-from .reference import ReferenceBackend
+from scabench.backends.reference import ReferenceBackend
 
 __all__ = ["PaperBackend"]
 

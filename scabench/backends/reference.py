@@ -12,8 +12,7 @@ from importlib import metadata
 
 from reference_impl.result import DistanceResult
 from reference_impl.shapes import Shape
-
-from .base import BackendBase, BatchResult, Outcome, Unsupported, check_pair
+from scabench.backends.base import BackendBase, BatchResult, Outcome, Unsupported, check_pair
 
 __all__ = ["ReferenceBackend", "package_version"]
 

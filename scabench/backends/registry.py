@@ -26,9 +26,8 @@ import numpy as np
 
 from reference_impl.result import DistanceResult
 from reference_impl.shapes import Shape
-
-from .base import Backend, BatchResult, NoSignedDistance, Outcome, Unsupported, check_kind, check_pair
-from .tessellation import DEFAULT_LEVEL, LEVEL_ORDER
+from scabench.backends.base import Backend, BatchResult, NoSignedDistance, Outcome, Unsupported, check_kind, check_pair
+from scabench.backends.tessellation import DEFAULT_LEVEL, LEVEL_ORDER
 
 __all__ = [
     "BackendUnavailable",

@@ -49,8 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from reference_impl.shapes import Shape
-
-from ._geometry import Frame, local_frame, support_local
+from scabench.backends._geometry import Frame, local_frame, support_local
 
 __all__ = [
     "Level",

@@ -1,7 +1,10 @@
-"""Closed forms and an independent support-function oracle for the backend tests.
+"""Closed forms, a single-pair oracle and the result conventions for the backend adapter tests.
 
-These do not use ``reference_impl.signed_distance`` (being written in parallel), so the adapter
-tests stand on their own:
+Why a second oracle beside ``tests/oracle.py``: that one is the batched, stratified oracle the
+kernel tests rest on (1e-10 m over thousands of pairs). The adapter tests need single pairs at a
+peer's tolerance (1e-4 m and up), witness-point and sign conventions, and closed forms; an
+implementation of their own, written apart from both the kernels and the kernel oracle, keeps a
+fault in either from passing the adapters unnoticed. Neither calls ``reference_impl``'s kernels.
 
 - sphere-sphere, sphere-capsule, capsule-capsule: exact closed forms through segment-segment
   distance (a sphere is a zero-length segment swept by a ball);
@@ -16,6 +19,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 import reference_impl as ri
+from scabench.geometry import random_rotation
 
 
 def closest_segment_segment(p1, q1, p2, q2):
@@ -110,17 +114,6 @@ def oracle(A, B, n_start: int = 400, n_refine: int = 6) -> float:
             x0, step = res.x, step * 0.05
         best = max(best, -float(res.fun))
     return best
-
-
-def random_rotation(rng) -> np.ndarray:
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def random_shape(kind: str, rng, center=None, scale: float = 1.0):

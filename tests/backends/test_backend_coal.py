@@ -18,9 +18,9 @@ from scabench.backends import (  # noqa: E402
     coal_backend,  # noqa: E402
     get_backend,
 )
-from scabench.backends._geometry import frame_from_axis  # noqa: E402
 from scabench.backends.coal_backend import _bvh  # noqa: E402
 from scabench.backends.tessellation import LEVEL_ORDER, tessellate  # noqa: E402
+from scabench.geometry import frame_from_axis  # noqa: E402
 
 from ._oracle import assert_convention, closed_form, oracle, random_pair  # noqa: E402
 

@@ -13,9 +13,9 @@ fcl = pytest.importorskip("fcl")
 
 import reference_impl as ri  # noqa: E402
 from scabench.backends import NoSignedDistance, Unsupported, get_backend  # noqa: E402
-from scabench.backends._geometry import frame_from_axis  # noqa: E402
 from scabench.backends.fcl_backend import _bvh  # noqa: E402
 from scabench.backends.tessellation import LEVEL_ORDER, tessellate  # noqa: E402
+from scabench.geometry import frame_from_axis  # noqa: E402
 
 from ._oracle import assert_convention, closed_form, oracle, random_pair  # noqa: E402
 

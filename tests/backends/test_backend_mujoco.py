@@ -17,8 +17,9 @@ from scabench.backends import (  # noqa: E402
     mujoco_backend,  # noqa: E402
 )
 from scabench.backends.tessellation import LEVEL_ORDER  # noqa: E402
+from scabench.geometry import random_rotation  # noqa: E402
 
-from ._oracle import assert_convention, closed_form, oracle, random_pair, random_rotation  # noqa: E402
+from ._oracle import assert_convention, closed_form, oracle, random_pair  # noqa: E402
 
 
 @pytest.mark.parametrize("pair", [("capsule", "capsule"), ("sphere", "capsule"), ("sphere", "sphere")])

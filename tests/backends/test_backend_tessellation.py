@@ -15,8 +15,9 @@ from scabench.backends.tessellation import (
     sampled_hausdorff,
     tessellate,
 )
+from scabench.geometry import random_rotation
 
-from ._oracle import on_surface, random_rotation
+from ._oracle import on_surface
 
 try:
     import rtree  # noqa: F401
@@ -114,14 +115,14 @@ def test_bad_input_is_rejected():
 
 
 def test_point_signed_distance_is_negative_inside_unlike_trimesh():
-    """Trap: trimesh.proximity.signed_distance is positive inside; ours is negative inside."""
+    """Trap: trimesh.proximity.signed_distance is positive inside; scabench's is negative inside."""
     sphere = ri.Sphere([0.0, 0.0, 0.0], 0.1)
     t = tessellate(sphere, "fine")
     pts = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.2, 0.0, 0.0], [0.0, 0.0, -0.3]])
     exact = np.linalg.norm(pts, axis=1) - 0.1
-    ours = t.signed_distance(pts)
-    assert np.all(np.sign(ours) == np.sign(exact))
-    assert np.allclose(ours, exact, rtol=0.0, atol=t.hausdorff)
+    scabench_sd = t.signed_distance(pts)
+    assert np.all(np.sign(scabench_sd) == np.sign(exact))
+    assert np.allclose(scabench_sd, exact, rtol=0.0, atol=t.hausdorff)
     pytest.importorskip("rtree", reason="trimesh.proximity.signed_distance needs rtree")
     theirs = trimesh.proximity.signed_distance(t.to_trimesh(), pts)
-    assert np.allclose(theirs, -ours, rtol=0.0, atol=1e-12)
+    assert np.allclose(theirs, -scabench_sd, rtol=0.0, atol=1e-12)

@@ -73,8 +73,8 @@ def split_batches(pair_batches):
 @pytest.fixture(scope="session")
 def posture():
     """The humanoid's volumes in one posture (arms raised forward and crossing, legs apart)."""
-    humanoid = pytest.importorskip("scabench.humanoid.model")
-    from scabench.humanoid.volumes import shape_batch, volume_poses
+    humanoid = pytest.importorskip("scabench.motion.humanoid.model")
+    from scabench.motion.humanoid.volumes import shape_batch, volume_poses
 
     model = humanoid.load_humanoid()
     q = model.zero_posture()

@@ -21,14 +21,14 @@ ROUNDS = 3
 
 @pytest.fixture(scope="module")
 def retargeted():
-    from scabench.dance_run import _retarget
+    from scabench.motion.dance_units import _retarget
 
     return _retarget(CLIP)
 
 
 @pytest.mark.parametrize("variant", ["avoid", "avoid+join", "iterate+smooth_join"])
 def test_dance_full_clip(benchmark, retargeted, posture, variant):
-    from scabench.dance import correct_trajectory
+    from scabench.motion.dance import correct_trajectory
 
     model, r = retargeted
     frames = len(r.q)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from scabench.humanoid import IKOptions, IKTargets, fit_posture, forward_kinematics, load_humanoid, track
-from scabench.humanoid.ik import dls_solve, joint_limit_gradient, joint_limit_weights
+from scabench.motion.humanoid import IKOptions, IKTargets, fit_posture, forward_kinematics, load_humanoid, track
+from scabench.motion.humanoid.ik import dls_solve, joint_limit_gradient, joint_limit_weights
 
 ARM_TARGETS = ("left_elbow", "left_wrist", "right_elbow", "right_wrist")
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from scabench.humanoid import (
+from scabench.motion.humanoid import (
     body_rotations,
     forward_kinematics,
     landmark_jacobian,
@@ -11,7 +11,7 @@ from scabench.humanoid import (
     load_humanoid,
     orientation_jacobian,
 )
-from scabench.humanoid.ik import rotation_vector
+from scabench.motion.humanoid.ik import rotation_vector
 
 
 @pytest.fixture(scope="module")

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from scabench.humanoid import DEFAULT_MODEL, load_humanoid
-from scabench.humanoid.kinematics import landmark_positions
+from scabench.motion.humanoid import DEFAULT_MODEL, load_humanoid
+from scabench.motion.humanoid.kinematics import landmark_positions
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scabench.humanoid import RetargetOptions, forward_kinematics, load_humanoid, retarget, retarget_clip
-from scabench.humanoid.retarget import base_frame_landmarks
-from scabench.mocap import LANDMARKS, MocapLandmarks, load_bvh, load_skeleton_map
+from scabench.motion.humanoid import RetargetOptions, forward_kinematics, load_humanoid, retarget, retarget_clip
+from scabench.motion.humanoid.retarget import base_frame_landmarks
+from scabench.motion.mocap import LANDMARKS, MocapLandmarks, load_bvh, load_skeleton_map
 
 TEST_DATA = Path(__file__).resolve().parents[1] / "data"
 ARMS = ("left_elbow", "left_wrist", "right_elbow", "right_wrist")

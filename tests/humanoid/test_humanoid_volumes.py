@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import reference_impl as ri
-from scabench.humanoid import load_humanoid, pair_batches, shape_batch, volume_poses
-from scabench.humanoid.kinematics import landmark_positions
+from scabench.motion.humanoid import load_humanoid, pair_batches, shape_batch, volume_poses
+from scabench.motion.humanoid.kinematics import landmark_positions
 
 
 @pytest.fixture(scope="module")

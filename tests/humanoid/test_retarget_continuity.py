@@ -11,10 +11,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from scabench.cli import main
-from scabench.data import load_clip_registry
-from scabench.humanoid import forward_kinematics, landmark_positions, load_humanoid, retarget, retarget_clip
-from scabench.humanoid.continuity import DEFAULT_SPEED_BAR, joint_jumps, mocap_speed
-from scabench.mocap import LANDMARKS, MocapLandmarks, load_bvh, load_skeleton_map, shipped_skeleton_maps
+from scabench.motion.data import load_clip_registry
+from scabench.motion.humanoid import forward_kinematics, landmark_positions, load_humanoid, retarget, retarget_clip
+from scabench.motion.humanoid.continuity import DEFAULT_SPEED_BAR, joint_jumps, mocap_speed
+from scabench.motion.mocap import LANDMARKS, MocapLandmarks, load_bvh, load_skeleton_map, shipped_skeleton_maps
 
 SHIPPED = sorted(load_clip_registry())
 ARM = ("left_wrist", "right_wrist", "left_elbow", "right_elbow")
@@ -198,7 +198,7 @@ def test_dance_cli_takes_a_skeleton_map(model, shipped_clip, tmp_path, capsys):
 
 def _landmark_file(tmp_path, clip, smap, suffix):
     """The clip's landmarks in BVH units and axes (Y up), written as a landmark file."""
-    from scabench.mocap import mocap_landmarks
+    from scabench.motion.mocap import mocap_landmarks
 
     lm = mocap_landmarks(clip, smap)
     positions = np.einsum("ji,tlj->tli", smap.axes, lm.positions) / smap.unit_m
@@ -227,7 +227,7 @@ def test_landmark_files_replay_without_a_bvh(model, shipped_clip, tmp_path, suff
 
 
 def test_landmark_file_errors_name_the_file_and_line(tmp_path, shipped_clip):
-    from scabench.mocap import load_landmarks
+    from scabench.motion.mocap import load_landmarks
 
     clip = _excerpt(shipped_clip, frames=slice(0, 5))
     path = _landmark_file(tmp_path, clip, shipped_skeleton_maps()["cmu_3dsmax"], ".csv")
@@ -294,7 +294,7 @@ def test_bad_maps_get_a_clear_error_from_the_dance_command(tmp_path, capsys, old
 
 
 def test_a_skeleton_no_map_fits_lists_its_joints_and_how_to_write_one(tmp_path):
-    from scabench.mocap import detect_skeleton_map
+    from scabench.motion.mocap import detect_skeleton_map
 
     clip = load_bvh(CUSTOM_MAP.parents[1] / "bvh" / "custom_skeleton.bvh")
     with pytest.raises(ValueError) as info:
@@ -305,7 +305,7 @@ def test_a_skeleton_no_map_fits_lists_its_joints_and_how_to_write_one(tmp_path):
 
 
 def test_a_registry_names_a_map_by_shipped_name_or_by_path(tmp_path):
-    from scabench.humanoid.retarget import registered_skeleton_map
+    from scabench.motion.humanoid.retarget import registered_skeleton_map
 
     assert registered_skeleton_map("cmu_3dsmax").name == "cmu_3dsmax"
     path = _landmark_only_map(tmp_path, "cmu_motionbuilder")

@@ -2,7 +2,7 @@
 
 import pytest
 
-from scabench.data import ClipNotFoundError, load_clip
+from scabench.motion.data import ClipNotFoundError, load_clip
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from scabench.mocap import global_transforms, load_bvh, parse_bvh
+from scabench.motion.mocap import global_transforms, load_bvh, parse_bvh
 
 TEST_DATA = Path(__file__).resolve().parents[1] / "data"
 CHAIN = TEST_DATA / "bvh" / "chain.bvh"
@@ -212,7 +212,7 @@ def test_shipped_clip_fk_matches_an_independent_per_frame_implementation(shipped
 
 
 def test_longest_clip_loads_and_poses_fast(shipped_clip):
-    from scabench.data import clip_path
+    from scabench.motion.data import clip_path
 
     path = clip_path("cmu_94_01_indian_dance", download=False)
     shipped_clip("cmu_94_01_indian_dance")  # skip when absent

@@ -10,8 +10,8 @@ from urllib.parse import unquote
 
 import pytest
 
-import scabench.data as data
-from scabench.data import (
+import scabench.motion.data as data
+from scabench.motion.data import (
     CMU_CREDIT,
     ChecksumError,
     ClipEntry,
@@ -212,13 +212,13 @@ def test_credit_line():
 
 
 def test_dance_cli_reports_a_missing_clip_without_a_traceback(monkeypatch, capsys):
-    import scabench.dance_run
+    import scabench.motion.dance_units
     from scabench import cli
 
     def missing(clip, *args, **kwargs):
         raise ClipNotFoundError(f"clip {clip} not found; looked in: /nowhere")
 
-    monkeypatch.setattr(scabench.dance_run, "run_dance", missing)
+    monkeypatch.setattr(scabench.motion.dance_units, "run_dance", missing)
     assert cli.main(["dance", "--clip", "cmu_94_01_indian_dance", "--out", "/tmp/unused"]) == 2
     err = capsys.readouterr().err
     assert "scabench: error: clip cmu_94_01_indian_dance not found" in err and "Traceback" not in err

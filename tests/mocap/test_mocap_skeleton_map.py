@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scabench.mocap import (
+from scabench.motion.mocap import (
     LANDMARKS,
     detect_skeleton_map,
     load_bvh,
