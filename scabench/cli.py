@@ -196,7 +196,7 @@ def _add_hunt(sub):
 
 
 def _add_call_limits(p, what="a backend query"):
-    from scabench.verify.watchdog import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S
+    from scabench.verify.defaults import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S
 
     p.add_argument("--call-timeout", type=_positive_float, default=DEFAULT_CALL_TIMEOUT_S, metavar="SECONDS",
                    help=f"{what} still running after this long is abandoned and recorded as a "
@@ -206,7 +206,7 @@ def _add_call_limits(p, what="a backend query"):
 
 
 def _add_time_limits(p, per_run=None, per_run_help=""):
-    from scabench.verify.hunt import DEFAULT_TIME_LIMIT_S
+    from scabench.verify.defaults import DEFAULT_TIME_LIMIT_S
 
     _add_call_limits(p)
     p.add_argument("--in-process", action="store_true",
@@ -257,7 +257,7 @@ def _wrap(text: str) -> str:
 
 
 def _add_properties(sub):
-    from scabench.verify.properties import DEFAULT_BUDGET, PROPERTIES
+    from scabench.verify.defaults import DEFAULT_BUDGET, PROPERTIES
 
     p = sub.add_parser(
         "properties",
@@ -321,7 +321,7 @@ def _cmd_properties(args) -> int:
 
 
 def _add_dance(sub):
-    from scabench.motion.dance import READINGS, VARIANTS
+    from scabench.motion.readings import READINGS, VARIANTS
 
     readings = "; ".join(f"{r.name}: {r.rests_on}" for r in READINGS.values())
     p = sub.add_parser(

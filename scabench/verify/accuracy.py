@@ -40,7 +40,8 @@ import reference_impl as ri
 from scabench.backends import get_backend
 from scabench.backends.base import NoSignedDistance, Unsupported
 from scabench.verify.cases import CaseFamily, load_family
-from scabench.verify.watchdog import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S, QueryError, QueryFailure, RemoteBackend
+from scabench.verify.defaults import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S
+from scabench.verify.watchdog import QueryError, QueryFailure, RemoteBackend
 
 __all__ = ["accuracy_unit", "accuracy_units", "is_user_backend", "summarize", "SIGN_TOLERANCE", "TIMING_COLUMNS", "REPLAY_CALL_TIMEOUT_S",
            "is_hang_case"]

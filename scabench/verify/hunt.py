@@ -37,11 +37,10 @@ from hypothesis.errors import NoSuchExample
 import reference_impl as ri
 from scabench.backends import get_backend
 from scabench.backends.base import NoSignedDistance, Unsupported
+from scabench.verify.defaults import DEFAULT_CALL_TIMEOUT_S, DEFAULT_TIME_LIMIT_S, WARM_UP_TIMEOUT_S
 from scabench.verify.found import save_found_case
 from scabench.verify.strategies import pairs
 from scabench.verify.watchdog import (
-    DEFAULT_CALL_TIMEOUT_S,
-    WARM_UP_TIMEOUT_S,
     QueryError,
     QueryFailure,
     RemoteBackend,
@@ -53,9 +52,6 @@ __all__ = ["HuntResult", "hunt_pair", "error_of", "DEFAULT_TIME_LIMIT_S", "MAX_Q
 
 #: Errors below this are floating-point noise: nothing is saved.
 NOISE_M = 1e-9
-#: Wall-clock budget of one hunt (one backend, one pair type), seconds. At the default example
-#: budget a hunt of a built-in backend takes a few seconds; this only stops a pathological one.
-DEFAULT_TIME_LIMIT_S = 120.0
 #: Share of the time limit the search may use; the shrink gets the rest.
 SEARCH_SHARE = 0.75
 #: A hunt stops after this many queries that timed out or crashed.

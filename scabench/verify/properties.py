@@ -70,11 +70,12 @@ import reference_impl as ri
 from reference_impl.shapes import SHAPE_KINDS
 from scabench.backends import get_backend
 from scabench.backends.base import NoSignedDistance, Unsupported
+from scabench.verify.defaults import DEFAULT_BUDGET, DEFAULT_CALL_TIMEOUT_S, PROPERTIES, WARM_UP_TIMEOUT_S
 from scabench.verify.found import save_found_case
 from scabench.verify.overlap import bounding_ball, overlap, support, surface_residual
 from scabench.verify.strategies import pairs as pair_strategy
 from scabench.verify.strategies import rotations
-from scabench.verify.watchdog import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S, KnownHang, Watchdog, check_call_timeout
+from scabench.verify.watchdog import KnownHang, Watchdog, check_call_timeout
 
 __all__ = [
     "PROPERTIES",
@@ -98,8 +99,6 @@ __all__ = [
     "conformance_summary",
 ]
 
-#: The properties, in table order.
-PROPERTIES = ("symmetry", "sign", "rigid_motion", "lipschitz", "witness", "zero_length_capsule")
 
 #: Backends whose answers are exact up to rounding: judged with :data:`EXACT_TOLERANCES`.
 EXACT_BACKENDS = ("reference", "paper")
@@ -155,8 +154,6 @@ LIPSCHITZ_STEP_M = 0.1
 NEAR_CONTACT_M = 0.02
 #: Centres closer than this (metres) have no line between them.
 _CONCENTRIC_M = 1e-12
-#: Default hypothesis examples per property and pair type.
-DEFAULT_BUDGET = 100
 #: A check whose queries hang more often than this is given up.
 MAX_HANGS_PER_CHECK = 8
 #: ``hypothesis.find`` looks for the simplest example whose violation ratio is at least this
@@ -563,73 +560,106 @@ def check_property(backend_name: str, prop: str, pair: tuple[str, str], budget: 
     if missing and (prop == "symmetry" or pair in missing):
         row.update(status="unsupported", note=f"{backend.name} does not support {missing[0][0]}-{missing[0][1]}")
         return row
-    counts = dict.fromkeys(("examples", "checked", "violations", "skipped", "exempt", "errors", "hung"), 0)
-    worst = {"ratio": -1.0, "check": None, "example": None}
-    first = {"error": None, "skip": ""}
+    tally = _Tally()
     strategy = _strategy(prop, pair)
     sub_seed = _derived_seed(seed, prop, pair)
-    count_key = {"checked": "checked", "skipped": "skipped", "exempt": "exempt", "error": "errors", "hung": "hung"}
 
     @_quiet_settings(max_examples=budget, phases=[Phase.generate, Phase.target])
     @hypothesis_seed(sub_seed)
     @given(strategy)
     def search(example):
-        counts["examples"] += 1
         check = evaluate(backend, prop, example, tol)
-        counts[count_key[check.status]] += 1
-        if check.status == "error" and first["error"] is None:
-            first["error"] = (check, example)
-        if check.status == "skipped" and not first["skip"]:
-            first["skip"] = check.note
+        tally.record(check, example)
+        if check.status == "checked":
+            _steer(check)
+
+    search()
+    row.update(tally.counts)
+    _apply_verdict(row, tally)
+    if save:
+        _save_findings(row, backend, prop, pair, strategy, tally, tol, budget, sub_seed, found_dir)
+    return row
+
+
+class _Tally:
+    """What a property search saw: counts per status, the worst checked example, the first error."""
+
+    _COUNT_KEY = {"checked": "checked", "skipped": "skipped", "exempt": "exempt", "error": "errors", "hung": "hung"}
+
+    def __init__(self):
+        self.counts = dict.fromkeys(("examples", "checked", "violations", "skipped", "exempt", "errors", "hung"), 0)
+        self.worst = {"ratio": -1.0, "check": None, "example": None}
+        self.first_error = None
+        self.first_skip = ""
+
+    def record(self, check, example) -> None:
+        self.counts["examples"] += 1
+        self.counts[self._COUNT_KEY[check.status]] += 1
+        if check.status == "error" and self.first_error is None:
+            self.first_error = (check, example)
+        if check.status == "skipped" and not self.first_skip:
+            self.first_skip = check.note
         if check.status != "checked":
             return
         if check.ratio > 1.0:
-            counts["violations"] += 1
-        for component, ratio in check.ratios.items():  # one target per component: each is searched
-            score = np.log10(ratio + _TARGET_FLOOR) if np.isfinite(ratio) else _TARGET_CAP
-            target(float(score), label=f"log10 {component} violation/tolerance")
-        for label, value in check.targets.items():
-            if np.isfinite(value):
-                target(float(value), label=label)
-        if check.ratio > worst["ratio"]:
-            worst.update(ratio=check.ratio, check=check, example=example)
+            self.counts["violations"] += 1
+        if check.ratio > self.worst["ratio"]:
+            self.worst.update(ratio=check.ratio, check=check, example=example)
 
-    search()
-    row.update(counts)
+    @property
+    def failed(self) -> bool:
+        return self.worst["ratio"] > 1.0
+
+
+def _steer(check) -> None:
+    """Hypothesis targets of a checked example: one per component, so each is searched."""
+    for component, ratio in check.ratios.items():
+        score = np.log10(ratio + _TARGET_FLOOR) if np.isfinite(ratio) else _TARGET_CAP
+        target(float(score), label=f"log10 {component} violation/tolerance")
+    for label, value in check.targets.items():
+        if np.isfinite(value):
+            target(float(value), label=label)
+
+
+def _apply_verdict(row: dict, tally: _Tally) -> None:
+    """Status, pass flag, worst violation and notes of a finished search."""
+    counts, worst = tally.counts, tally.worst
     notes = []
-    if first["error"] is not None:
-        notes.append(f"backend raised: {first['error'][0].note}")
-    if first["skip"]:
-        notes.append(f"skipped e.g. {first['skip']}")
+    if tally.first_error is not None:
+        notes.append(f"backend raised: {tally.first_error[0].note}")
+    if tally.first_skip:
+        notes.append(f"skipped e.g. {tally.first_skip}")
     if worst["check"] is not None:
         c = worst["check"]
         row.update(max_violation=c.violation, tolerance=c.tolerance, ratio=worst["ratio"], component=c.component)
-    failed = worst["ratio"] > 1.0
     if counts["hung"]:
         notes.append(f"{counts['hung']} example(s) not checked: a query on them never returned")
     if counts["errors"]:
         row.update(status="error", passed=False)
-    elif counts["hung"] and not failed:
+    elif counts["hung"] and not tally.failed:
         row.update(status="hung", passed=False)
     elif worst["check"] is None:
         row.update(status="no data")
     else:
-        row.update(status="fail" if failed else "pass", passed=not failed)
-    if failed and save:
-        path, minimal = _save_minimal(backend, prop, pair, strategy, worst, tol, budget, sub_seed, counts,
-                                      found_dir)
+        row.update(status="fail" if tally.failed else "pass", passed=not tally.failed)
+    row["note"] = "; ".join(notes)
+
+
+def _save_findings(row, backend, prop, pair, strategy, tally: _Tally, tol, budget, sub_seed, found_dir) -> None:
+    """Save the shrunk counterexample of a failed search, or the first example a backend raised on."""
+    if tally.failed:
+        path, minimal = _save_minimal(backend, prop, pair, strategy, tally.worst, tol, budget, sub_seed,
+                                      tally.counts, found_dir)
         row.update(counterexample=str(path), counterexample_violation=minimal.violation)
-        if minimal.ratio > worst["ratio"]:  # the shrink met a worse example than the search
+        if minimal.ratio > tally.worst["ratio"]:  # the shrink met a worse example than the search
             row.update(max_violation=minimal.violation, tolerance=minimal.tolerance, ratio=minimal.ratio,
                        component=minimal.component)
-    elif counts["errors"] and save:
-        check, example = first["error"]
+    elif tally.counts["errors"]:
+        check, example = tally.first_error
         a, b = _shapes_of(prop, example)
         path = save_found_case(backend.name, backend.version, pair, f"property {prop}: backend raised", a, b,
                                _record({"kind": "property", "property": prop, "error": check.note}), found_dir)
         row.update(counterexample=str(path))
-    row["note"] = "; ".join(notes)
-    return row
 
 
 def _save_minimal(backend, prop, pair, strategy, worst, tol, budget, sub_seed, counts, found_dir):

@@ -41,6 +41,7 @@ import numpy as np
 
 import reference_impl as ri
 from scabench.backends import get_backend
+from scabench.verify.defaults import DEFAULT_CALL_TIMEOUT_S, WARM_UP_TIMEOUT_S
 
 __all__ = [
     "DEFAULT_CALL_TIMEOUT_S",
@@ -58,11 +59,6 @@ __all__ = [
     "warm_up",
 ]
 
-#: A single backend query running longer than this (seconds) is reported as hung (after the
-#: warm-up, one query of the built-in backends takes microseconds to milliseconds).
-DEFAULT_CALL_TIMEOUT_S = 5.0
-#: The first queries of each pair type (library start-up) get this long (seconds) by default.
-WARM_UP_TIMEOUT_S = 60.0
 #: Prefix of the watched worker's temporary folder (followed by the parent's pid).
 TEMP_PREFIX = "scabench-watchdog-"
 #: Size and centre distance of the warm-up shapes (metres): well separated, nothing degenerate.

@@ -445,6 +445,78 @@ def _load_volume(vf: Fields, params, bodies) -> Volume:
                   vf.str("attached_to", None))
 
 
+def _ancestor_joints(joint_parent_body: np.ndarray, n_bodies: int) -> np.ndarray:
+    """``mask[b, k]``: joint k moves body b, shape (bodies, joints); joint k's child is body k + 1."""
+    mask = np.zeros((n_bodies, len(joint_parent_body)), dtype=bool)
+    for k, parent in enumerate(joint_parent_body):
+        mask[k + 1] = mask[parent]
+        mask[k + 1, k] = True
+    return mask
+
+
+def _load_landmarks(f: Fields, values: dict, bodies: tuple) -> tuple[list, list, list]:
+    """The ``[landmarks]`` table: names, body indices and body-local positions (m)."""
+    lm_table = f.table_("landmarks")
+    names, body_of, local = [], [], []
+    for name in lm_table.table:
+        lf = lm_table.table_(name)
+        lf.unknown({"body", "position"})
+        body = lf.str("body")
+        if body not in bodies:
+            raise lf.error("body", f"unknown body {body!r}; bodies: {', '.join(bodies)}")
+        names.append(name)
+        body_of.append(bodies.index(body))
+        local.append(_vector(lf, "position", values))
+    return names, body_of, local
+
+
+def _load_volumes(f: Fields, values: dict, bodies: tuple) -> list[Volume]:
+    """The ``[[volumes]]``, with unique names and ``attached_to`` naming one of them."""
+    volumes = []
+    for vf in f.tables("volumes"):
+        v = _load_volume(vf, values, bodies)
+        if any(v.name == other.name for other in volumes):
+            raise vf.error("name", f"duplicate volume name {v.name!r}")
+        volumes.append(v)
+    volume_names = {v.name for v in volumes}
+    for vf, v in zip(f.tables("volumes"), volumes, strict=True):
+        if v.attached_to is not None and v.attached_to not in volume_names:
+            raise vf.error("attached_to", f"unknown volume {v.attached_to!r}")
+    return volumes
+
+
+def _load_collision(f: Fields) -> tuple[list[frozenset], bool, dict]:
+    """The ``[collision]`` table: segment pairs that are checked, joint spheres, and the rationale."""
+    cf = f.table_("collision")
+    cf.unknown({"segment_pairs", "include_joint_spheres", "joint_spheres_rationale"})
+    segment_pairs = []
+    for i, pair in enumerate(cf.list("segment_pairs")):
+        if not (isinstance(pair, list) and len(pair) == 2 and all(p in _SEGMENTS for p in pair)):
+            raise cf.error(f"segment_pairs[{i}]", f"expected two of {', '.join(_SEGMENTS)}, got {pair!r}")
+        segment_pairs.append(frozenset(pair) if pair[0] != pair[1] else frozenset([pair[0]]))
+    include_spheres = cf.bool("include_joint_spheres", False)
+    notes = {}
+    if cf.has("joint_spheres_rationale"):
+        notes[f"collision.include_joint_spheres = {str(include_spheres).lower()}"] = cf.str("joint_spheres_rationale")
+    return segment_pairs, include_spheres, notes
+
+
+def _collision_pairs(volumes: list[Volume], segment_pairs: list[frozenset], include_spheres: bool) -> list:
+    """Volume index pairs ``(i, j)``, ``i < j``, of checked segments, minus attached volumes and joint spheres."""
+    pairs = []
+    for i, vi in enumerate(volumes):
+        for j in range(i + 1, len(volumes)):
+            vj = volumes[j]
+            if frozenset([vi.segment, vj.segment]) not in segment_pairs:
+                continue
+            if vi.attached_to == vj.name or vj.attached_to == vi.name:
+                continue
+            if not include_spheres and "joint" in (vi.role, vj.role):
+                continue
+            pairs.append((i, j))
+    return pairs
+
+
 def load_humanoid(path: str | os.PathLike = DEFAULT_MODEL) -> Humanoid:
     """Load and validate a humanoid model file.
 
@@ -476,61 +548,11 @@ def load_humanoid(path: str | os.PathLike = DEFAULT_MODEL) -> Humanoid:
         raise f.error("joints", "at least one joint is needed")
     bodies = (_ROOT,) + tuple(j.child for j in joints)
     body_index = {b: i for i, b in enumerate(bodies)}
-    n_joints = len(joints)
     joint_parent_body = np.array([body_index[j.parent] for j in joints], dtype=np.int64)
-    mask = np.zeros((len(bodies), n_joints), dtype=bool)
-    for k in range(n_joints):
-        mask[k + 1] = mask[joint_parent_body[k]]
-        mask[k + 1, k] = True
-
-    lm_table = f.table_("landmarks")
-    landmark_names, landmark_body, landmark_local = [], [], []
-    for name in lm_table.table:
-        lf = lm_table.table_(name)
-        lf.unknown({"body", "position"})
-        body = lf.str("body")
-        if body not in body_index:
-            raise lf.error("body", f"unknown body {body!r}; bodies: {', '.join(bodies)}")
-        landmark_names.append(name)
-        landmark_body.append(body_index[body])
-        landmark_local.append(_vector(lf, "position", values))
-
-    volumes = []
-    for vf in f.tables("volumes"):
-        v = _load_volume(vf, values, bodies)
-        if any(v.name == other.name for other in volumes):
-            raise vf.error("name", f"duplicate volume name {v.name!r}")
-        volumes.append(v)
-    volume_names = {v.name for v in volumes}
-    for vf, v in zip(f.tables("volumes"), volumes, strict=True):
-        if v.attached_to is not None and v.attached_to not in volume_names:
-            raise vf.error("attached_to", f"unknown volume {v.attached_to!r}")
-
-    cf = f.table_("collision")
-    cf.unknown({"segment_pairs", "include_joint_spheres", "joint_spheres_rationale"})
-    segment_pairs = []
-    for i, pair in enumerate(cf.list("segment_pairs")):
-        if not (isinstance(pair, list) and len(pair) == 2 and all(p in _SEGMENTS for p in pair)):
-            raise cf.error(f"segment_pairs[{i}]", f"expected two of {', '.join(_SEGMENTS)}, got {pair!r}")
-        segment_pairs.append(frozenset(pair) if pair[0] != pair[1] else frozenset([pair[0]]))
-    include_spheres = cf.bool("include_joint_spheres", False)
-    notes = {}
-    if cf.has("joint_spheres_rationale"):
-        notes[f"collision.include_joint_spheres = {str(include_spheres).lower()}"] = cf.str("joint_spheres_rationale")
-
-    pairs = []
-    for i, vi in enumerate(volumes):
-        for j in range(i + 1, len(volumes)):
-            vj = volumes[j]
-            key = frozenset([vi.segment, vj.segment])
-            if key not in segment_pairs:
-                continue
-            if vi.attached_to == vj.name or vj.attached_to == vi.name:
-                continue
-            if not include_spheres and "joint" in (vi.role, vj.role):
-                continue
-            pairs.append((i, j))
-
+    landmark_names, landmark_body, landmark_local = _load_landmarks(f, values, bodies)
+    volumes = _load_volumes(f, values, bodies)
+    segment_pairs, include_spheres, notes = _load_collision(f)
+    pairs = _collision_pairs(volumes, segment_pairs, include_spheres)
     dofs = [j for j in joints if j.type == "revolute"]
     return Humanoid(
         name=f.str("name"),
@@ -552,7 +574,7 @@ def load_humanoid(path: str | os.PathLike = DEFAULT_MODEL) -> Humanoid:
         joint_dof=np.array([j.dof for j in joints], dtype=np.int64),
         joint_origin=np.array([j.origin for j in joints]),
         joint_axis=np.array([j.axis for j in joints]),
-        body_joint_mask=mask,
+        body_joint_mask=_ancestor_joints(joint_parent_body, len(bodies)),
         include_joint_spheres=include_spheres,
         _notes=notes,
     )

@@ -214,15 +214,7 @@ def retarget(
     Retargeted
     """
     options = options or RetargetOptions()
-    if isinstance(clip, MocapLandmarks):
-        world, clip_name, map_name = clip, "<landmarks>", "<none>"
-        if frames is not None:
-            world = MocapLandmarks(world.names, world.positions[frames], world.pelvis_rotation[frames],
-                                   world.chest_rotation[frames], world.fps)
-    else:
-        skeleton_map = skeleton_map or detect_skeleton_map(clip)
-        world = mocap_landmarks(clip, skeleton_map, frames)
-        clip_name, map_name = clip.name, skeleton_map.name
+    world, clip_name, map_name = _world_landmarks(clip, skeleton_map, frames)
     T = world.positions.shape[0]
     if T < 1:
         raise ValueError("frames: no frames selected")
@@ -244,27 +236,8 @@ def retarget(
     chest_rotation = fk.rotations[:, chest_b]
 
     # Step 1: scaled segment directions chained from the humanoid's joints.
-    zero = forward_kinematics(model, model.zero_posture()).landmarks
-    names, targets = [], []
     chains = ARM_CHAINS + (LEG_CHAINS if options.legs else ())
-    for chain in chains:
-        is_arm = chain in ARM_CHAINS
-        ia, ib, ic = (human.index(n) for n in chain)
-        u1 = _unit(human.positions[:, ib] - human.positions[:, ia], f"{chain[0]}-{chain[1]}")
-        u2 = _unit(human.positions[:, ic] - human.positions[:, ib], f"{chain[1]}-{chain[2]}")
-        if is_arm:
-            # Directions relative to the human chest, re-applied to the humanoid's chest.
-            to_chest = np.transpose(human.chest_rotation, (0, 2, 1))
-            u1 = np.einsum("tij,tjk,tk->ti", chest_rotation, to_chest, u1)
-            u2 = np.einsum("tij,tjk,tk->ti", chest_rotation, to_chest, u2)
-        ma, mb, mc = (model.landmark_index(n) for n in chain)
-        l1 = np.linalg.norm(zero[mb] - zero[ma])
-        l2 = np.linalg.norm(zero[mc] - zero[mb])
-        root = fk.landmarks[:, ma]
-        middle = root + l1 * u1
-        names += [chain[1], chain[2]]
-        targets += [middle, middle + l2 * u2]
-    targets = np.stack(targets, axis=1)
+    names, targets = _chained_targets(model, human, chains, fk.landmarks, chest_rotation)
 
     # Steps 2-4: frame-0 fit of every joint, then the DLS IK through all frames.
     full = IKTargets(tuple(names), targets, (chest_body,), chest_rotation[:, None])
@@ -286,6 +259,43 @@ def retarget(
         model_hash=model.content_hash,
         ik=result,
     )
+
+
+def _world_landmarks(clip, skeleton_map, frames) -> tuple[MocapLandmarks, str, str]:
+    """The clip's landmark trajectories in the world frame, with the clip's and the map's names."""
+    if isinstance(clip, MocapLandmarks):
+        world = clip
+        if frames is not None:
+            world = MocapLandmarks(world.names, world.positions[frames], world.pelvis_rotation[frames],
+                                   world.chest_rotation[frames], world.fps)
+        return world, "<landmarks>", "<none>"
+    skeleton_map = skeleton_map or detect_skeleton_map(clip)
+    return mocap_landmarks(clip, skeleton_map, frames), clip.name, skeleton_map.name
+
+
+def _chained_targets(model: Humanoid, human, chains, landmarks: np.ndarray, chest_rotation: np.ndarray):
+    """IK position targets: the human's segment directions at the humanoid's segment lengths.
+
+    Each chain (root, middle, end) is laid out from the humanoid's own root landmark (``landmarks``,
+    shape (T, L, 3), after the waist pass); arm directions are taken relative to the human chest and
+    re-applied to the humanoid's (``chest_rotation``, shape (T, 3, 3)). Returns the target names and
+    the targets, shape (T, 2 * len(chains), 3).
+    """
+    zero = forward_kinematics(model, model.zero_posture()).landmarks
+    names, targets = [], []
+    to_chest = np.transpose(human.chest_rotation, (0, 2, 1))
+    for chain in chains:
+        ia, ib, ic = (human.index(n) for n in chain)
+        u1 = _unit(human.positions[:, ib] - human.positions[:, ia], f"{chain[0]}-{chain[1]}")
+        u2 = _unit(human.positions[:, ic] - human.positions[:, ib], f"{chain[1]}-{chain[2]}")
+        if chain in ARM_CHAINS:
+            u1 = np.einsum("tij,tjk,tk->ti", chest_rotation, to_chest, u1)
+            u2 = np.einsum("tij,tjk,tk->ti", chest_rotation, to_chest, u2)
+        ma, mb, mc = (model.landmark_index(n) for n in chain)
+        middle = landmarks[:, ma] + np.linalg.norm(zero[mb] - zero[ma]) * u1
+        names += [chain[1], chain[2]]
+        targets += [middle, middle + np.linalg.norm(zero[mc] - zero[mb]) * u2]
+    return names, np.stack(targets, axis=1)
 
 
 def _joint_of_dof(model: Humanoid, dof: int) -> int:

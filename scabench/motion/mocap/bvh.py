@@ -212,103 +212,150 @@ def parse_bvh(text: str, name: str = "clip", source: str = "<string>") -> BvhCli
     tokens, lineno = cur.next("HIERARCHY")
     if tokens[0] != "HIERARCHY":
         raise cur.error(f"expected HIERARCHY, got {tokens[0]!r}", lineno)
+    tree = _parse_hierarchy(cur)
+    n_frames, frame_time = _parse_motion_header(cur)
+    starts = np.cumsum([0] + [len(c) for c in tree.channels[:-1]]).astype(np.int64)
+    motion = _parse_motion(cur, n_frames, sum(len(c) for c in tree.channels))
+    return BvhClip(
+        name=name,
+        source=source,
+        joint_names=tuple(tree.names),
+        parents=np.array(tree.parents, dtype=np.int64),
+        offsets=np.array(tree.offsets, dtype=np.float64).reshape(-1, 3),
+        is_end_site=np.array(tree.end_site, dtype=bool),
+        channels=tuple(tree.channels),
+        channel_start=starts,
+        motion=motion,
+        frame_time=frame_time,
+    )
 
-    names: list[str] = []
-    parents: list[int] = []
-    offsets: list[list[float] | None] = []
-    end_site: list[bool] = []
-    channels: list[tuple[str, ...] | None] = []
-    stack: list[int] = []  # open joint blocks
-    end_counts: dict[int, int] = {}
 
+class _Hierarchy:
+    """The joint tree as it is read, with the checks of each HIERARCHY line."""
+
+    def __init__(self, cur: _Lines):
+        self.cur = cur
+        self.names: list[str] = []
+        self.parents: list[int] = []
+        self.offsets: list[list[float] | None] = []
+        self.end_site: list[bool] = []
+        self.channels: list[tuple[str, ...] | None] = []
+        self.stack: list[int] = []  # open joint blocks
+        self.end_counts: dict[int, int] = {}
+
+    @property
+    def current(self) -> int | None:
+        return self.stack[-1] if self.stack else None
+
+    def open(self, kind: str, joint_name: str, decl_line: int) -> None:
+        """A ROOT, JOINT or End Site declaration and its opening brace."""
+        cur = self.cur
+        brace_on_line = joint_name.endswith("{")
+        if brace_on_line:
+            joint_name = joint_name[:-1].rstrip()
+        if kind == "End":
+            parent = self.stack[-1]
+            self.end_counts[parent] = self.end_counts.get(parent, 0) + 1
+            suffix = "" if self.end_counts[parent] == 1 else f"_{self.end_counts[parent]}"
+            joint_name = f"{self.names[parent]}_End{suffix}"
+        elif not joint_name:
+            raise cur.error(f"{kind} without a name", decl_line)
+        elif joint_name in self.names:
+            raise cur.error(f"duplicate joint name {joint_name!r}", decl_line)
+        if not brace_on_line:
+            tokens, lineno = cur.next("'{'")
+            if tokens != ["{"]:
+                raise cur.error(f"expected '{{' after {kind} {joint_name}, got {' '.join(tokens)!r}", lineno)
+        self.names.append(joint_name)
+        self.parents.append(self.current if self.stack else -1)
+        self.offsets.append(None)
+        self.end_site.append(kind == "End")
+        self.channels.append(() if kind == "End" else None)
+        self.stack.append(len(self.names) - 1)
+
+    def offset(self, tokens: list[str], lineno: int) -> None:
+        cur, current = self.cur, self.current
+        if current is None:
+            raise cur.error("OFFSET outside a joint block", lineno)
+        if len(tokens) != 4:
+            raise cur.error(f"OFFSET needs 3 numbers, got {len(tokens) - 1}", lineno)
+        if self.offsets[current] is not None:
+            raise cur.error(f"second OFFSET for {self.names[current]}", lineno)
+        self.offsets[current] = [_parse_float(cur, t, "OFFSET", lineno) for t in tokens[1:]]
+
+    def channel_line(self, tokens: list[str], lineno: int) -> None:
+        cur, current = self.cur, self.current
+        if current is None or self.end_site[current]:
+            raise cur.error("CHANNELS outside a joint block (End Site has no channels)", lineno)
+        if self.channels[current] is not None:
+            raise cur.error(f"second CHANNELS for {self.names[current]}", lineno)
+        try:
+            count = int(tokens[1]) if len(tokens) > 1 else -1
+        except ValueError:
+            raise cur.error(f"CHANNELS count must be an integer, got {tokens[1]!r}", lineno) from None
+        listed = tuple(tokens[2:])
+        if count != len(listed) or not 0 <= count <= 6:
+            raise cur.error(f"CHANNELS declares {count} channels but lists {len(listed)}", lineno)
+        bad = [c for c in listed if c not in _VALID_CHANNELS]
+        if bad:
+            raise cur.error(f"unknown channel {bad[0]!r} (valid: {' '.join(_VALID_CHANNELS)})", lineno)
+        if len(set(listed)) != len(listed):
+            raise cur.error(f"repeated channel in {' '.join(listed)}", lineno)
+        self.channels[current] = listed
+
+    def close(self, lineno: int) -> bool:
+        """A closing brace; True once the ROOT block is closed."""
+        cur, current = self.cur, self.current
+        if current is None:
+            raise cur.error("unmatched '}'", lineno)
+        if self.offsets[current] is None:
+            raise cur.error(f"joint {self.names[current]} has no OFFSET", lineno)
+        if self.channels[current] is None:
+            raise cur.error(f"joint {self.names[current]} has no CHANNELS line", lineno)
+        self.stack.pop()
+        return not self.stack
+
+
+def _parse_hierarchy(cur: _Lines) -> _Hierarchy:
+    """The lines from ROOT to the brace that closes it."""
+    tree = _Hierarchy(cur)
     tokens, lineno = cur.next("ROOT")
     if tokens[0] != "ROOT" or len(tokens) < 2:
         raise cur.error(f"expected 'ROOT <name>', got {' '.join(tokens)!r}", lineno)
     pending = ("ROOT", " ".join(tokens[1:]), lineno)
-
     while True:
         if pending is not None:
-            kind, joint_name, decl_line = pending
+            tree.open(*pending)
             pending = None
-            brace_on_line = joint_name.endswith("{")
-            if brace_on_line:
-                joint_name = joint_name[:-1].rstrip()
-            if kind == "End":
-                parent = stack[-1]
-                end_counts[parent] = end_counts.get(parent, 0) + 1
-                suffix = "" if end_counts[parent] == 1 else f"_{end_counts[parent]}"
-                joint_name = f"{names[parent]}_End{suffix}"
-            elif not joint_name:
-                raise cur.error(f"{kind} without a name", decl_line)
-            elif joint_name in names:
-                raise cur.error(f"duplicate joint name {joint_name!r}", decl_line)
-            if not brace_on_line:
-                tokens, lineno = cur.next("'{'")
-                if tokens != ["{"]:
-                    raise cur.error(f"expected '{{' after {kind} {joint_name}, got {' '.join(tokens)!r}", lineno)
-            names.append(joint_name)
-            parents.append(stack[-1] if stack else -1)
-            offsets.append(None)
-            end_site.append(kind == "End")
-            channels.append(() if kind == "End" else None)
-            stack.append(len(names) - 1)
-
         tokens, lineno = cur.next("'}'")
-        head = tokens[0]
-        current = stack[-1] if stack else None
+        head, current = tokens[0], tree.current
         if head == "OFFSET":
-            if current is None:
-                raise cur.error("OFFSET outside a joint block", lineno)
-            if len(tokens) != 4:
-                raise cur.error(f"OFFSET needs 3 numbers, got {len(tokens) - 1}", lineno)
-            if offsets[current] is not None:
-                raise cur.error(f"second OFFSET for {names[current]}", lineno)
-            offsets[current] = [_parse_float(cur, t, "OFFSET", lineno) for t in tokens[1:]]
+            tree.offset(tokens, lineno)
         elif head == "CHANNELS":
-            if current is None or end_site[current]:
-                raise cur.error("CHANNELS outside a joint block (End Site has no channels)", lineno)
-            if channels[current] is not None:
-                raise cur.error(f"second CHANNELS for {names[current]}", lineno)
-            try:
-                count = int(tokens[1]) if len(tokens) > 1 else -1
-            except ValueError:
-                raise cur.error(f"CHANNELS count must be an integer, got {tokens[1]!r}", lineno) from None
-            listed = tuple(tokens[2:])
-            if count != len(listed) or not 0 <= count <= 6:
-                raise cur.error(f"CHANNELS declares {count} channels but lists {len(listed)}", lineno)
-            bad = [c for c in listed if c not in _VALID_CHANNELS]
-            if bad:
-                raise cur.error(f"unknown channel {bad[0]!r} (valid: {' '.join(_VALID_CHANNELS)})", lineno)
-            if len(set(listed)) != len(listed):
-                raise cur.error(f"repeated channel in {' '.join(listed)}", lineno)
-            channels[current] = listed
+            tree.channel_line(tokens, lineno)
         elif head == "JOINT":
             if current is None:
                 raise cur.error("JOINT outside the ROOT block (only one ROOT is supported)", lineno)
-            if end_site[current]:
+            if tree.end_site[current]:
                 raise cur.error("JOINT inside an End Site", lineno)
             pending = ("JOINT", " ".join(tokens[1:]), lineno)
         elif head == "End":
             if len(tokens) < 2 or tokens[1] not in ("Site", "Site{"):
                 raise cur.error(f"expected 'End Site', got {' '.join(tokens)!r}", lineno)
-            if current is None or end_site[current]:
+            if current is None or tree.end_site[current]:
                 raise cur.error("End Site outside a joint block", lineno)
             pending = ("End", "{" if tokens[1].endswith("{") or tokens[-1] == "{" else "", lineno)
         elif head == "}":
-            if current is None:
-                raise cur.error("unmatched '}'", lineno)
-            if offsets[current] is None:
-                raise cur.error(f"joint {names[current]} has no OFFSET", lineno)
-            if channels[current] is None:
-                raise cur.error(f"joint {names[current]} has no CHANNELS line", lineno)
-            stack.pop()
-            if not stack:
-                break
+            if tree.close(lineno):
+                return tree
         elif head == "ROOT":
             raise cur.error("a second ROOT is not supported", lineno)
         else:
             raise cur.error(f"unexpected {head!r} in HIERARCHY", lineno)
 
+
+def _parse_motion_header(cur: _Lines) -> tuple[int, float]:
+    """The MOTION, Frames and Frame Time lines: the declared frame count and the frame time (s)."""
     tokens, lineno = cur.next("MOTION")
     if tokens != ["MOTION"]:
         raise cur.error(f"expected MOTION, got {' '.join(tokens)!r}", lineno)
@@ -328,22 +375,7 @@ def parse_bvh(text: str, name: str = "clip", source: str = "<string>") -> BvhCli
     if not _FRAME_TIME_RANGE_S[0] <= frame_time <= _FRAME_TIME_RANGE_S[1]:
         raise cur.error(f"Frame Time must be between {_FRAME_TIME_RANGE_S[0]:g} and {_FRAME_TIME_RANGE_S[1]:g} s "
                         f"(10 kHz to 0.1 Hz), got {tokens[2]}", lineno)
-
-    starts = np.cumsum([0] + [len(c) for c in channels[:-1]]).astype(np.int64)
-    n_channels = sum(len(c) for c in channels)
-    motion = _parse_motion(cur, n_frames, n_channels)
-    return BvhClip(
-        name=name,
-        source=source,
-        joint_names=tuple(names),
-        parents=np.array(parents, dtype=np.int64),
-        offsets=np.array(offsets, dtype=np.float64).reshape(-1, 3),
-        is_end_site=np.array(end_site, dtype=bool),
-        channels=tuple(channels),
-        channel_start=starts,
-        motion=motion,
-        frame_time=frame_time,
-    )
+    return n_frames, frame_time
 
 
 def _parse_motion(cur: _Lines, n_frames: int, n_channels: int) -> np.ndarray:

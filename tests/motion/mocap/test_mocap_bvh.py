@@ -1,6 +1,5 @@
 """BVH parsing and forward kinematics: hand-computed poses, channel orders, line endings, errors."""
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from scabench.motion.mocap import global_transforms, load_bvh, parse_bvh
 
-TEST_DATA = Path(__file__).resolve().parents[1] / "data"
+TEST_DATA = Path(__file__).resolve().parents[2] / "data"
 CHAIN = TEST_DATA / "bvh" / "chain.bvh"
 
 # Expected global positions in chain.bvh, joints Hips, Spine, Arm, Arm_End, Leg, Leg_End.
@@ -211,14 +210,11 @@ def test_shipped_clip_fk_matches_an_independent_per_frame_implementation(shipped
         np.testing.assert_allclose(positions[k], np.array(pos), atol=1e-9)
 
 
-def test_longest_clip_loads_and_poses_fast(shipped_clip):
+def test_longest_clip_loads_and_poses(shipped_clip):
+    """The longest clip end to end (its speed is a benchmark: tests/benchmarks/test_bench_motion.py)."""
     from scabench.motion.data import clip_path
 
-    path = clip_path("cmu_94_01_indian_dance", download=False)
     shipped_clip("cmu_94_01_indian_dance")  # skip when absent
-    start = time.perf_counter()
-    clip = load_bvh(path)
+    clip = load_bvh(clip_path("cmu_94_01_indian_dance", download=False))
     positions, _ = global_transforms(clip)
-    elapsed = time.perf_counter() - start
     assert positions.shape == (3602, 38, 3)
-    assert elapsed < 1.0, f"load + FK took {elapsed:.2f} s"

@@ -14,7 +14,7 @@ from scabench.motion.mocap import (
     shipped_skeleton_maps,
 )
 
-TEST_DATA = Path(__file__).resolve().parents[1] / "data"
+TEST_DATA = Path(__file__).resolve().parents[2] / "data"
 CUSTOM_BVH = TEST_DATA / "bvh" / "custom_skeleton.bvh"
 CUSTOM_MAP = TEST_DATA / "skeleton_maps" / "custom.toml"
 

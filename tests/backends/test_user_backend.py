@@ -20,7 +20,7 @@ from scabench.verify.accuracy import accuracy_unit, summarize
 from scabench.verify.cases import FAMILY_DIR, load_family
 from scabench.verify.properties import run_properties
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 NAIVE = "examples.naive_backend:make_backend"
 #: An arm against the shoulder girdle: capsules as sphere chains, ellipsoids as bounding spheres.
 FAMILY = FAMILY_DIR / "capsule-ellipsoid.toml"

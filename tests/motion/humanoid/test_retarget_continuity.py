@@ -269,7 +269,7 @@ def test_a_jump_is_reported_with_frame_joint_size_and_cause(model):
     assert joint_jumps(q, 120.0, model.dof_names, fast)[0].cause == "mocap"
 
 
-CUSTOM_MAP = Path(__file__).resolve().parents[1] / "data" / "skeleton_maps" / "custom.toml"
+CUSTOM_MAP = Path(__file__).resolve().parents[2] / "data" / "skeleton_maps" / "custom.toml"
 
 
 @pytest.mark.parametrize(

@@ -1,6 +1,5 @@
 """Retargeting: base-frame conversion, scaling, the frame-0 fit and the IK, on synthetic and real motion."""
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +9,7 @@ from scabench.motion.humanoid import RetargetOptions, forward_kinematics, load_h
 from scabench.motion.humanoid.retarget import base_frame_landmarks
 from scabench.motion.mocap import LANDMARKS, MocapLandmarks, load_bvh, load_skeleton_map
 
-TEST_DATA = Path(__file__).resolve().parents[1] / "data"
+TEST_DATA = Path(__file__).resolve().parents[2] / "data"
 ARMS = ("left_elbow", "left_wrist", "right_elbow", "right_wrist")
 
 
@@ -108,14 +107,11 @@ def test_arms_only(model, shipped_clip):
     np.testing.assert_array_equal(result.q[:, legs], 0.0)
 
 
-def test_full_clip_retargets_fast(model, shipped_clip):
+def test_full_clip_retargets_and_tracks(model, shipped_clip):
+    """The longest clip end to end (its speed is a benchmark: tests/benchmarks/test_bench_motion.py)."""
     shipped_clip("cmu_94_01_indian_dance")  # skips when the clip is absent
-    retarget_clip("cmu_131_01_start_walk_stop", model)  # warm-up (numba caches, imports)
-    start = time.perf_counter()
     result = retarget_clip("cmu_94_01_indian_dance", model)
-    elapsed = time.perf_counter() - start
     assert result.q.shape == (3602, model.n_dof)
-    assert elapsed < 3.0, f"retarget of 3602 frames took {elapsed:.2f} s"
     err = result.tracking_errors(model)[:, :4]
     assert np.sqrt(np.mean(err**2)) < 0.005
 

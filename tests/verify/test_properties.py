@@ -315,7 +315,7 @@ def test_tolerances_validate():
 
 # -- the command line -----------------------------------------------------------------------------
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 NAIVE = "examples.naive_backend:make_backend"
 CLI_BUDGET = 8
 
