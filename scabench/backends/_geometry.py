@@ -1,20 +1,13 @@
 """Small exact-geometry helpers shared by the adapters (frames, bounds, surface normals).
 
-Every primitive of the body model is a *swept ellipsoid* in a local frame: the ellipsoid
-with semi-axes ``(a, b, c)`` swept along local z from ``-h`` to ``+h``.
-
-=================== ======================= =========================
-shape               local semi-axes          half-length ``h``
-=================== ======================= =========================
-Sphere(c, r)        (r, r, r)                0
-Capsule(a, b, r)    (r, r, r)                ``|b - a| / 2``
-Ellipsoid(c, R, s)  s                        0
-EllipticalCapsule   semi_axes                half_length
-=================== ======================= =========================
+Every primitive of the body model is a *swept ellipsoid* in a local frame: the ellipsoid with
+semi-axes ``(a, b, c)`` swept along local z from ``-h`` to ``+h`` (a sphere has ``(r, r, r)`` and
+``h = 0``, a capsule ``(r, r, r)`` and ``h = |b - a| / 2``, an ellipsoid its semi-axes and
+``h = 0``, an elliptical capsule its semi-axes and half-length).
 
 The adapters pose library geometry with the frame returned by :func:`local_frame`, and the
 tessellations are built in that frame, so one cached mesh serves every pose of a shape.
-Nothing here imports a collision library.
+Nothing here imports a collision library. Details: docs/peers.md#swept-ellipsoids
 """
 
 from __future__ import annotations

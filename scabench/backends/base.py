@@ -12,7 +12,7 @@ result, never with a silent number:
   query returning 0 on penetration, an unsigned request's ``-1`` sentinel, an EPA failure
   returning ``-1.797e308``, a mesh fully inside another mesh reported as separated).
 
-Library quirks belong in the adapter modules; this module knows none of them.
+Library quirks belong in the adapter modules (docs/peers.md); this module knows none of them.
 """
 
 from __future__ import annotations

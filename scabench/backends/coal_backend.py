@@ -1,26 +1,16 @@
 """coal adapters: ``coal`` (primitives), ``coal-mesh`` (BVHModelOBBRSS) and ``coal-hull`` (Convex).
 
-Shape mapping, as for FCL (:mod:`.fcl_backend`): ``coal.Sphere(r)``; ``coal.Capsule(r, lz)``
-with ``lz = |b - a|`` the full segment length (coal stores ``halfLength = lz / 2``), centred at
-``(a + b) / 2`` along local z, a zero-length capsule as ``coal.Sphere(r)``;
-``coal.Ellipsoid(a, b, c)`` with the shape's rotation; no elliptical capsule primitive
-(:class:`~.base.Unsupported`; ``coal-mesh`` / ``coal-hull`` use a :mod:`.tessellation`).
+Shapes map as for FCL (:mod:`.fcl_backend`); coal has no elliptical capsule primitive
+(:class:`~.base.Unsupported`; ``coal-mesh`` / ``coal-hull`` use a :mod:`.tessellation`). Options
+are ``coal.DistanceRequest`` attributes (:data:`REQUEST_OPTIONS`). What a caller must know:
 
-Conventions (checked in ``tests/backends/test_coal_backend.py``): ``getNearestPoint1/2`` are on
-object 1 / 2 in the world frame and ``normal`` points from object 1 towards object 2 with
-``p2 - p1 = min_distance * normal`` - the suite's convention, so they are used as they are.
-BVH-BVH queries return a zero normal; the normal then comes from the witness points.
+- coal's witness points and normal follow the suite's convention and are used as they are
+  (BVH-BVH queries return a zero normal; it then comes from the witness points).
+- EPA failures (``-DBL_MAX``, seen with ``epa_tolerance <= 1e-8``) are
+  :class:`~.base.NoSignedDistance` (``solver_failure``); BVH-BVH penetration and containment are
+  ``bvh_penetration`` and ``contained``.
 
-Quirks of coal 3.0 handled here:
-
-- A reused ``DistanceResult`` keeps the smallest distance it has seen on the GJK path (the return
-  value is right, the result object is not): every query builds a fresh request and result.
-- With ``epa_tolerance <= 1e-8`` EPA can fail on penetrating ellipsoid pairs and return
-  ``-1.797e308`` (``-DBL_MAX``) with witness points around 1e307: reported as
-  :class:`~.base.NoSignedDistance` (``solver_failure``), never as a distance.
-- BVH-BVH distance is 0 when the meshes intersect -> ``bvh_penetration``; a mesh inside another
-  is a triangle soup at positive distance -> ``contained``.
-- ``enable_nearest_points`` is deprecated (nearest points are always computed) and is not set.
+Details (shape mapping, conventions, the coal 3.0 quirks handled here): docs/peers.md#coal
 """
 
 from __future__ import annotations

@@ -1,33 +1,17 @@
 """python-fcl adapters: ``fcl`` (signed request), ``fcl-unsigned``, ``fcl-mesh`` and ``fcl-hull``.
 
-Shape mapping (all poses through ``fcl.Transform(R, t)`` of :func:`._geometry.local_frame`):
+Sphere, capsule and ellipsoid map to FCL primitives posed by :func:`._geometry.local_frame`; FCL has
+no elliptical capsule, so the primitive backends return :class:`~.base.Unsupported` for it and
+``fcl-mesh`` / ``fcl-hull`` use a :mod:`.tessellation`. What a caller must know:
 
-- Sphere -> ``fcl.Sphere(r)``.
-- Capsule(a, b, r) -> ``fcl.Capsule(r, lz=|b - a|)``, centred at ``(a + b) / 2`` with local z along
-  ``b - a``. A zero-length capsule becomes ``fcl.Sphere(r)`` in the signed backend; the unsigned
-  backend keeps ``fcl.Capsule(r, 0)`` so that capsule-capsule stays on FCL's analytic path.
-- Ellipsoid -> ``fcl.Ellipsoid(a, b, c)`` with the shape's rotation.
-- EllipticalCapsule -> no FCL primitive: :class:`~.base.Unsupported` from the primitive backends;
-  ``fcl-mesh`` / ``fcl-hull`` use a :mod:`.tessellation`.
+- ``fcl`` (GJK/EPA, libccd, tolerance not settable) errs by about 1e-6 to 1e-5 m; the solver
+  cannot be chosen from python-fcl, so a ``gjk_solver_type`` option is rejected.
+- Answers that are not a signed distance come back as :class:`~.base.NoSignedDistance`:
+  ``unsigned_sentinel`` (``fcl-unsigned`` on a penetrating non capsule-capsule pair),
+  ``bvh_penetration`` and ``contained`` (``fcl-mesh``), ``solver_failure`` (nearly concentric
+  spheres, on which the query would never return).
 
-Quirks of python-fcl 0.7 handled here (each has a test in ``tests/backends/test_fcl_backend.py``):
-
-- ``fcl.distance`` copies into the Python ``DistanceResult`` only when the new distance is
-  *smaller* than the one it holds: a reused result only ever decreases. Every query here builds a
-  fresh request and result.
-- ``DistanceRequest(gjk_solver_type=...)`` is ignored: the binding passes it to the C++
-  constructor's third parameter, which is ``rel_err``, and the solver stays libccd. The adapters
-  therefore offer no solver choice and reject a ``gjk_solver_type`` option.
-- With ``enable_signed_distance=True`` primitive pairs go through GJK/EPA (libccd; the
-  tolerance, 1e-6, is not settable from Python), errors around 1e-6 to 1e-5 m.
-- With ``enable_signed_distance=False`` capsule-capsule is analytic and still negative on
-  penetration, but every other penetrating primitive pair returns ``-1`` (implementation
-  defined): reported as :class:`~.base.NoSignedDistance` (``unsigned_sentinel``).
-- BVH-BVH distance is unsigned: 0 when the meshes intersect (fcl #221, #491) -> ``bvh_penetration``;
-  a mesh lying wholly inside another is a triangle soup at positive distance -> ``contained``
-  (detected with the tessellations' own convex containment test).
-- A primitive against a BVH returns witness points in the objects' *local* frames and garbage
-  on penetration; the mesh backend therefore always pairs two meshes.
+Details (shape mapping and the python-fcl 0.7 quirks handled here): docs/peers.md#fcl
 """
 
 from __future__ import annotations

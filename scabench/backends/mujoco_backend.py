@@ -1,23 +1,16 @@
 """MuJoCo adapters (optional extra ``scabench[mujoco]``): ``mujoco`` and ``mujoco-hull``.
 
-``mj_geomDistance(m, d, geom1, geom2, distmax, fromto)`` returns the signed distance of two geoms
-and the segment ``fromto = (point on geom1, point on geom2)``, the suite's convention. Each geom
-sits on its own mocap body; a query writes the poses into ``data.mocap_pos`` / ``mocap_quat`` and
-runs ``mj_kinematics``.
+Both query ``mj_geomDistance``, whose ``fromto`` segment (point on geom1, point on geom2) is the
+suite's convention; each geom sits on its own mocap body, posed through ``mj_kinematics``.
 
-- ``mujoco``: sphere, capsule (``size = (r, half_length)``, local z axis; a zero-length capsule
-  is a sphere) and ellipsoid geoms. One model per pair of geom types; sizes are written into
-  ``model.geom_size`` (and ``geom_rbound`` / ``geom_aabb``) per query. No elliptical capsule
-  geom: :class:`~.base.Unsupported`, see ``mujoco-hull``.
-- ``mujoco-hull@<level>``: both shapes as mesh geoms of a :mod:`.tessellation`; MuJoCo collides
-  meshes through their convex hulls. One compiled model per pair of meshes (cached). The mesh
-  compiler moves a mesh to its inertial frame and compensates in ``geom_pos`` / ``geom_quat``,
-  which is why poses go through mocap bodies and ``mj_kinematics`` rather than straight into
-  ``geom_xpos`` / ``geom_xmat``.
+- ``mujoco``: sphere, capsule and ellipsoid geoms, one model per pair of geom types, sizes written
+  per query; no elliptical capsule geom (:class:`~.base.Unsupported`, see ``mujoco-hull``).
+- ``mujoco-hull@<level>``: both shapes as mesh geoms of a :mod:`.tessellation`, collided through
+  their convex hulls; one compiled model per pair of meshes (cached).
 
-Quirk: ``mj_geomDistance`` only looks as far as ``distmax`` and returns ``distmax`` (with a zero
-``fromto``) beyond it. ``distmax`` is set from the bounding balls so that every pair is in range,
-and a returned ``distmax`` is reported as :class:`~.base.NoSignedDistance` (``out_of_range``).
+``mj_geomDistance`` returns ``distmax`` beyond its range: ``distmax`` is set from the bounding balls
+so that every pair is in range, and a returned ``distmax`` is :class:`~.base.NoSignedDistance`
+(``out_of_range``). Details: docs/peers.md#mujoco
 """
 
 from __future__ import annotations

@@ -1,20 +1,15 @@
 """Finding backends by name: the built-in adapters, their availability, and user backends.
 
-Names
------
-``reference``, ``paper``, ``fcl``, ``fcl-unsigned``, ``coal``, ``mujoco`` and the tessellated
-backends ``fcl-mesh``, ``fcl-hull``, ``coal-mesh``, ``coal-hull``, ``mujoco-hull``, which take a
-level suffix ``@coarse`` / ``@medium`` / ``@fine`` / ``@xfine`` (default ``@medium``; the
-backend's ``name`` always carries it). ``package.module:factory`` loads a user backend: the
-factory is called with the keyword options and must return an object satisfying
-:class:`~.base.Backend`; it is wrapped in :class:`UserBackend`, which validates what it returns.
-A module that is not importable from ``sys.path`` is looked for in the current working directory
-too (as ``python -m`` would), so ``scabench accuracy --backends mypkg.mod:factory`` works from the
-folder that holds ``mypkg`` without installing it.
+Built-in names: ``reference``, ``paper``, ``fcl``, ``fcl-unsigned``, ``coal``, ``mujoco`` and the
+tessellated ``fcl-mesh``, ``fcl-hull``, ``coal-mesh``, ``coal-hull``, ``mujoco-hull``, which take a
+level suffix ``@coarse`` / ``@medium`` / ``@fine`` / ``@xfine`` (default ``@medium``).
+``package.module:factory`` loads a user backend (looked for in the current working directory too),
+wrapped in :class:`UserBackend`, which validates what it returns.
 
 A backend whose library is not installed is listed by :func:`available_backends` as unavailable
 with the reason; :func:`get_backend` raises :class:`BackendUnavailable` for it. Adapter modules
 are imported lazily, so importing :mod:`scabench.backends` never imports FCL, coal or MuJoCo.
+Details: docs/peers.md#backend-names
 """
 
 from __future__ import annotations

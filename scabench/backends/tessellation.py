@@ -1,44 +1,18 @@
 """Inscribed tessellations of the four primitives, with their measured Hausdorff error.
 
 Neither FCL nor coal has an elliptical capsule, and their mesh (BVH) and convex-hull paths are
-compared on every pair type, so each shape is tessellated here - once per size and level, in
-its local frame (:func:`scabench.backends._geometry.local_frame`), and posed per query.
+compared on every pair type, so each shape is tessellated here - once per size and level, in its
+local frame (:func:`scabench.backends._geometry.local_frame`), and posed per query.
 
-Construction
-------------
-Every primitive is a swept ellipsoid ``(a, b, c, h)`` (see :mod:`._geometry`). The mesh is a
-latitude-longitude grid: ``n_around`` vertices per ring; on each half-ellipsoid cap
-``n_lat`` latitude rings at ``phi_k = k (pi/2) / n_lat`` (``k = 0`` is the cap's rim) plus
-the pole; the two rims sit at ``z = +h`` and ``z = -h`` and are joined by the cylinder band
-(for ``h = 0`` the rims coincide and are merged). A vertex at ``(theta, phi)`` on the upper cap
-is ``(a cos(phi) cos(theta), b cos(phi) sin(theta), c sin(phi) + h)``: **every vertex lies on
-the exact surface**. The mesh is the affine image of a lat-long capsule mesh, whose quads are
-planar trapezoids, so it is a closed convex polytope inscribed in the shape: the same vertex
-set serves the BVH (triangle soup) and the convex-hull backends.
+The mesh is a latitude-longitude grid of the swept ellipsoid whose vertices all lie on the exact
+surface: a closed convex polytope inscribed in the shape, so the same vertex set serves the BVH and
+the convex-hull backends. Its Hausdorff error ``H`` (from support functions, refined by
+Nelder-Mead) bounds what the tessellation alone can change:
+``|sd(P_A, P_B) - sd(K_A, K_B)| <= H_A + H_B``. A cylinder band shorter than
+:attr:`TessellationSettings.merge_band_rel` times ``c`` is merged and its ``h`` added to ``H``.
+:meth:`Tessellation.signed_distance` is negative inside (trimesh's is positive inside).
 
-Hausdorff error
----------------
-For a convex polytope ``P`` inscribed in a convex body ``K`` the Hausdorff distance of the
-two bodies is ``H = max_{x on dK} dist(x, P) = max_{|u|=1} (h_K(u) - h_P(u))`` (support
-functions: ``h_K(u) = |D u| + h |u_z|``, ``h_P(u) = max_v v.u``). It bounds the error the
-tessellation alone can cause: ``|sd(P_A, P_B) - sd(K_A, K_B)| <= H_A + H_B`` for the convex
-hulls, penetration included. It is computed as the maximum of ``h_K - h_P`` over every facet
-normal (where it is the facet's gap to the parallel supporting plane - the classic per-facet
-bound) and every edge-bisector direction, followed by a Nelder-Mead refinement on the sphere
-of directions from the best :attr:`TessellationSettings.refine_starts` candidates. The test
-suite checks it against an independent estimate (dense sampling of the exact surface and
-``trimesh.proximity.closest_point``); the two agree to better than 1 %
-(:attr:`TessellationSettings.validation_rtol`), the sampled estimate being the lower one.
-Note ``H`` does not depend on ``h`` (the cylinder band's gap equals the rim's), so it is the
-same for a capsule as for the sphere of its radius.
-
-A band shorter than :attr:`TessellationSettings.merge_band_rel` times the cap's semi-axis ``c``
-(hypothesis draws half-lengths such as 5e-324) would make sliver triangles whose normals underflow
-to NaN: such a band is merged (the mesh of ``h = 0`` is used), its vertices are then within ``h``
-of the exact surface, and ``h`` is added to the recorded Hausdorff error.
-
-trimesh's ``proximity.signed_distance`` is **positive inside**; :meth:`Tessellation.signed_distance`
-returns the suite's convention (negative inside).
+Details (construction, the Hausdorff computation and its validation): docs/peers.md#tessellation
 """
 
 from __future__ import annotations
