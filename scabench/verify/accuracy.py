@@ -1,30 +1,18 @@
 """Accuracy runner: every backend against the exact reference, per case, with sign and timing.
 
 One unit per (family, backend). A unit regenerates its family's seeded cases, evaluates the exact
-reference and the backend on each, and returns one tidy row per case:
+reference and the backend on each, and returns one tidy row per case (``status`` ``ok``,
+``unsupported``, ``no_signed_distance``, ``error``, ``timeout``, ``crash`` or ``not_replayed``;
+never a silent number), with the error, the sign agreement where the reference is at least 1e-9 m
+from zero, and the median per-call time.
 
-``case_id, family, pair, category, backend, version, status, reason, distance, reference_distance,
-error, abs_error, sign_agrees, witness_error, tessellation, hausdorff_a, hausdorff_b, time_s``
+A user backend (``package.module:factory``) and any case saved because a query on it never
+returned are queried in a watched worker (:class:`scabench.verify.watchdog.RemoteBackend`): a query
+that raises, returns no result, never returns or crashes gives a row with that status and the
+reason, and the unit goes on; such rows carry no time. A daemonic process (a Dask worker) cannot
+start that worker: there such cases get ``not_replayed``.
 
-``status`` is ``ok``, ``unsupported``, ``no_signed_distance`` (never a silent number), ``error``,
-``timeout`` or ``crash``;
-``error`` is ``distance - reference_distance``; ``sign_agrees`` compares signs where the reference is
-at least 1e-9 m from zero (touching cases carry no sign); ``time_s`` is the median of repeated
-per-call timings of that query (the harness overhead is the same for every backend).
-
-A user backend (``package.module:factory``) is queried in a watched worker process
-(:class:`scabench.verify.watchdog.RemoteBackend`, ``call_timeout_s`` per call): a query that raises, returns
-something that is not a result (a string, a NaN), never returns or crashes the worker gives a row
-with status ``error``, ``timeout`` or ``crash`` and the reason, and the unit goes on. Its rows carry
-no time (``time_s`` is NaN). A built-in backend is queried in this process; one that raises gives
-an ``error`` row too.
-
-A regression case saved because a query on it never returned (``finding = "timeout"`` or
-``"crash"`` from the hunter, ``hung_after_s`` from the property runner) is replayed in a worker
-process (:class:`scabench.verify.watchdog.RemoteBackend`) with :data:`REPLAY_CALL_TIMEOUT_S`: if the library
-still does not return, the row has status ``timeout`` (or ``crash``), and the unit goes on. Such rows
-carry no time (``time_s`` is NaN: a call through the worker is not comparable). A daemonic process
-(a Dask worker) cannot start that worker: there such cases get status ``not_replayed``.
+Details (the columns, each status): docs/verification.md#accuracy-runner
 """
 
 from __future__ import annotations

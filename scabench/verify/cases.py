@@ -1,32 +1,17 @@
 """Pair-case families: human-readable TOML files under ``cases/families/`` and ``cases/found/``.
 
-A family file names one pair type and holds a seeded generator stratified by distance category and
-a list of explicit special configurations::
-
-    schema_version = 1
-    name = "capsule-elliptical_capsule"
-    pair = ["capsule", "elliptical_capsule"]
-
-    [generator]
-    seed = 7
-    per_category = 20            # pairs per distance category
-    categories = ["far", "near", "touching", "shallow", "deep"]
-    size_min_m = 0.01
-    size_max_m = 0.5
-
-    [[special]]
-    name = "forearm beside the upper torso"
-    a = { kind = "capsule", a = [0.2, 0.0, 0.1], b = [0.2, 0.0, -0.15], radius = 0.04 }
-    b = { kind = "elliptical_capsule", center = [0, 0, 0], semi_axes = [0.17, 0.12, 0.06], half_length = 0.2 }
-
-Shapes take the constructor fields of :mod:`reference_impl.shapes`; a rotation is given as
-``rotation`` (3 rows of 3, columns are the local axes) or ``quaternion`` ([w, x, y, z]) or omitted
-(identity). Distance categories: far (> 5 cm), near (0 to 5 cm), touching (|d| < 1e-12),
-shallow (penetration < 1 cm), deep (penetration >= 1 cm). Generated pairs are placed at a drawn
-target distance with the exact reference and so land in their category by construction.
+A family file names one pair type (``schema_version``, ``name``, ``pair``) and holds a seeded
+generator stratified by distance category (``[generator]``: ``seed``, ``per_category``,
+``categories``, ``size_min_m``, ``size_max_m``) and explicit special configurations
+(``[[special]]``: ``name``, shapes ``a`` and ``b`` with the constructor fields of
+:mod:`reference_impl.shapes`, a rotation as ``rotation`` or ``quaternion`` [w, x, y, z]).
+Categories: far (> 5 cm), near (0 to 5 cm), touching (|d| < 1e-12), shallow (penetration < 1 cm),
+deep (penetration >= 1 cm). Generated pairs are placed at a drawn target distance with the exact
+reference and kept only if they land in their category.
 
 Loading validates everything and raises ``ValueError("<file>: <field>: ...")``. Every loaded set
 has a content hash of its canonical parsed content (not of raw bytes), recorded in outputs.
+Details and an example file: docs/verification.md#case-families
 """
 
 from __future__ import annotations

@@ -1,24 +1,18 @@
 """Discrepancy hunter: hypothesis search for a backend's worst disagreement with the exact reference.
 
 Two phases per pair type. *Search*: hypothesis generates body-sized pairs and is steered by
-``target()`` towards large ``|d_backend - d_exact|`` (plus its targeting phase, which hill-climbs
-around the best examples). *Shrink*: ``hypothesis.find`` then looks for the simplest pair whose error
-is still at least half the worst one found, and that minimal counterexample is saved under
-``cases/found/`` with the backend, the error and the library version, so the accuracy suite replays it.
+``target()`` towards large ``|d_backend - d_exact|``. *Shrink*: ``hypothesis.find`` then looks for
+the simplest pair whose error is still at least half the worst one found, and that minimal
+counterexample is saved under ``cases/found/`` so the accuracy suite replays it.
 
-A hunt always ends
-------------------
-A peer library can loop forever inside one query (python-fcl's GJK/EPA on some round pairs), and
-a query in C cannot be interrupted in the process that made it. By default every backend query
-therefore runs in a worker process (:class:`scabench.verify.watchdog.RemoteBackend`): a query that does
-not return within ``call_timeout_s`` is a finding - its input is saved as a regression case
-labelled ``"hunt: query did not return #k"`` with ``finding = "timeout"``, the worker is replaced,
-and the search goes on (that input is not queried again). After :data:`MAX_QUERY_FAILURES` such
-findings the hunt stops. The whole hunt (search and shrink) also has a wall-clock budget,
-``time_limit_s``: the search stops at :data:`SEARCH_SHARE` of it, the shrink at the end of it, and
-the best pair seen so far is what is reported. A hunt that hit its time limit says so
-(``time_limited``) - its result then depends on the machine's speed, unlike a hunt that used its
-whole example budget, which is reproducible from its seed.
+A hunt always ends: every query runs in a watched worker
+(:class:`scabench.verify.watchdog.RemoteBackend`); one that does not return within
+``call_timeout_s`` is saved as a finding and not queried again, and after
+:data:`MAX_QUERY_FAILURES` of them the hunt stops. The whole hunt has a wall-clock budget
+``time_limit_s`` (the search stops at :data:`SEARCH_SHARE` of it); a hunt that hit it says so
+(``time_limited``), since its result then depends on the machine's speed.
+
+Details: docs/verification.md#discrepancy-hunter
 """
 
 from __future__ import annotations

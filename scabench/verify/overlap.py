@@ -1,43 +1,17 @@
 """An independent overlap test and surface-membership residuals from the shapes' implicit functions.
 
 Nothing here calls :func:`reference_impl.signed_distance` or any of its kernels; only the shape
-parameters are read. The property runner (:mod:`scabench.verify.properties`) uses it to judge the *sign*
-of any backend's distance and to check that witness points lie on the surfaces.
+parameters are read. The property runner (:mod:`scabench.verify.properties`) uses it to judge the
+*sign* of any backend's distance and to check that witness points lie on the surfaces.
 
-Implicit functions
-------------------
-Each primitive is ``{x : phi(x) <= 0}`` for a convex ``phi = gamma - 1`` where ``gamma >= 0`` is
-a gauge-like distance to the shape's core:
+Each primitive is ``{x : phi(x) <= 0}`` for a convex ``phi = gamma - 1`` (``gamma`` a gauge-like
+distance to the shape's core). A and B overlap iff ``min over x of max(phi_A, phi_B) <= 0``, found
+with SLSQP from several starts, and every answer is **certified**: overlap by a point inside both,
+separation by a plane whose support-function gap is positive. When neither certificate holds (the
+shapes touch to within rounding) the test says so (:attr:`OverlapResult.decided` is False) instead
+of guessing.
 
-==================== =================================================================
-sphere               ``gamma = |x - c| / r``
-capsule              ``gamma = dist(x, segment ab) / r``
-ellipsoid            ``gamma = |D^-1 R^T (x - c)|``,  ``D = diag(semi_axes)``
-elliptical capsule   ``p = R^T (x - c)``,
-                     ``gamma = sqrt((p_x/a)^2 + (p_y/b)^2 + ((p_z - clamp(p_z, -h, h))/c)^2)``
-==================== =================================================================
-
-The elliptical capsule's ``gamma`` is the distance from ``p`` to the core segment
-``{t e_z : |t| <= h}`` in the norm ``|E^-1 .|`` (``E = diag(a, b, c)``), because
-``(p_z - t)^2`` is minimised over ``|t| <= h`` at ``t = clamp(p_z)``; so it is convex and its unit
-sublevel set is exactly ellipsoid (+) segment.
-
-Overlap test
-------------
-A and B overlap iff ``m = min over x of max(phi_A(x), phi_B(x)) <= 0``. The minimisation is made on
-the smooth convex squares ``psi = gamma^2 - 1`` (``psi = (phi + 1)^2 - 1`` is an increasing function
-of ``phi`` on ``phi >= -1``, so it has the same minimiser and the same sign of the optimum), as the
-epigraph problem ``min t  s.t.  psi_A(x) <= t, psi_B(x) <= t`` with scipy's SLSQP from several
-starts (the midpoint of the centres, each centre, and the size-weighted point between them), in
-coordinates scaled by the shapes' size. Every answer is **certified**:
-
-- *overlap* by a point ``x`` with ``max(phi_A(x), phi_B(x)) < 0`` (it lies inside both), or
-- *separation* by a plane: with ``n`` the direction of ``grad psi_A(x*) - grad psi_B(x*)`` at the
-  optimum, the support-function gap ``-(h_A(n) + h_B(-n)) > 0`` (support functions written out per
-  kind below) proves a plane separates the shapes and is a lower bound of their distance.
-
-When neither certificate holds (the shapes touch to within rounding) the test says so
-(:attr:`OverlapResult.decided` is False) instead of guessing.
+Details (the implicit functions, the epigraph problem, the certificates): docs/verification.md#overlap-test
 """
 
 from __future__ import annotations

@@ -1,53 +1,18 @@
 """Property conformance of any backend, through the backend protocol.
 
-Six properties every signed-distance implementation should satisfy, each checked over every pair
-type the backend supports with hypothesis (``target()`` on the violation steers the search to the
-largest one; ``hypothesis.find`` then shrinks to a minimal counterexample):
+Six properties every signed-distance implementation should satisfy (:data:`PROPERTIES`), each
+checked over every pair type the backend supports with hypothesis (``target()`` steers the search to
+the largest violation; ``hypothesis.find`` shrinks it to a minimal counterexample, saved with
+:func:`scabench.verify.found.save_found_case` so the accuracy suite replays it).
 
-=====================  ==================================================================================
-``symmetry``           ``|d(A, B) - d(B, A)|``; where the witnesses are unique (separated spheres and
-                       ellipsoids) also the swapped points and the negated normal.
-``sign``               ``d < 0`` exactly when the independent overlap test of :mod:`scabench.verify.overlap`
-                       says the shapes overlap, judged where ``|d| > SIGN_GATE_M``; violation ``|d|``.
-                       Half its pairs are placed near contact (:data:`NEAR_CONTACT_M`).
-``rigid_motion``       ``|d(M A, M B) - d(A, B)|`` for a drawn rigid motion ``M``.
-``lipschitz``          ``max(0, |d(A, B + t) - d(A, B)| - |t|)`` for a drawn translation ``t`` of B
-                       (``t`` may be tiny or zero: continuity and determinism are included).
-``witness``            ``| |p_b - p_a| - |d| |``, the points' distance from their surfaces (from the
-                       implicit functions, :func:`scabench.verify.overlap.surface_residual`),
-                       ``|p_b - p_a - d n|`` and ``size * | |n| - 1 |``.
-``zero_length_capsule`` (pair types with a capsule) ``|d(Capsule(c, c, r), X) - d(Sphere(c, r), X)|``.
-=====================  ==================================================================================
+Violations are in metres, each a maximum over named components judged against ``rtol`` or
+``witness_rtol`` times ``max(LENGTH_SCALE_M, size)`` (:class:`Tolerances`, :data:`EXACT_TOLERANCES`,
+:data:`SOLVER_TOLERANCES`); a tessellated backend's Hausdorff errors are added where a property
+refers to the exact shapes. Marker outcomes are skipped and counted, never read as 0. Each check runs
+in a worker watched per call (:mod:`scabench.verify.watchdog`): a query that never returns is saved
+as a counterexample, counted as ``hung``, and the check is run again without it.
 
-Every violation is in metres, and each property is a maximum over named *components* (the
-``component`` column says which one was worst). A component's tolerance is ``rtol *
-max(LENGTH_SCALE_M, size)`` (``size``: the larger bounding-ball radius of the two shapes) for
-distances and points' distances from their surfaces, and ``witness_rtol * max(LENGTH_SCALE_M, size)``
-for directions (normals, swapped witness points), which any optimiser gets to first order only
-(:class:`Tolerances`; :data:`EXACT_TOLERANCES` for the reference and the paper variant,
-:data:`SOLVER_TOLERANCES` for every other backend). The properties that refer to the exact shapes
-(``sign``, ``witness``, ``zero_length_capsule``) add the Hausdorff errors of a tessellated
-backend's own meshes (from ``pair_info``), since such a backend models different bodies. A property
-*passes* on a pair type when its largest violation/tolerance ratio is at most 1. The search targets
-every component separately (and, for ``sign``, how close the backend and the overlap test are to
-disagreeing), so one dominant component does not hide another.
-Outcomes that are not a distance (:class:`~scabench.backends.base.Unsupported`,
-:class:`~scabench.backends.base.NoSignedDistance`) are skipped and counted, never read as 0; an
-exception raised by the backend is counted as an error and fails the property.
-
-Each failing property's minimal counterexample is saved with :func:`scabench.verify.found.save_found_case`
-(label ``"property <name>: minimal counterexample"``), so the accuracy suite replays it.
-
-A peer library may never return from a query (python-fcl's GJK/EPA on concentric pairs of equal
-round bodies, which is the very first example hypothesis draws). By default each (property, pair
-type) check therefore runs in a worker process watched per call: a query still running after
-``call_timeout_s`` has its input saved as a counterexample (label ``"property <name>: query did not
-return"``), the worker is replaced, and the check is run again with that input avoided - the seeded
-search repeats itself exactly, so the rest of it is still measured. Such examples are counted in
-the ``hung`` column; a property with hung queries and no other violation has status ``hung``.
-The first queries of each pair type (JIT compilation) are made on plain shapes with a generous
-deadline (:data:`scabench.verify.watchdog.WARM_UP_TIMEOUT_S`), so compiling is not mistaken for hanging. The
-worker and its per-call watch are :mod:`scabench.verify.watchdog`, shared with the hunter.
+Details (each property's components, the tolerances, hung queries): docs/verification.md#property-conformance
 """
 
 from __future__ import annotations

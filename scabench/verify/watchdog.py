@@ -1,31 +1,18 @@
 """Backend queries that may never return: a worker process watched per call.
 
-A peer library can loop forever inside one query (python-fcl's GJK/EPA on concentric pairs of
-equal round bodies; a solver on a shrunk, degenerate pair). Such a call runs in C and cannot be
-interrupted in the process that made it, so the searches of :mod:`scabench.verify.properties` and
-:mod:`scabench.verify.hunt` run in a worker process and every backend call is announced to the parent
-first (its input, pickled to a file, and the time by which it must return). The parent polls: a
-call still running after ``call_timeout_s`` has its input read back, the worker is killed, and
-the caller gets ``("hung", (A, B))`` - it can record the input as a finding and run the
-(seeded, hence repeatable) search again with that input avoided (:class:`KnownHang` is raised
-instead of repeating the call). :class:`Watchdog` does this for the property runner, whose whole
-check runs in the worker.
+A peer library can loop forever inside one query, in C, where the process that made the call
+cannot interrupt it. Two arrangements:
 
-:class:`RemoteBackend` is the other arrangement, used by the hunter and by the accuracy runner's
-replay of such cases: the search stays in the calling process and only each ``distance`` call is
-sent to a worker, answered within ``call_timeout_s`` or abandoned with :class:`QueryTimeout` (the
-worker is then replaced) - the search goes on with nothing lost.
+- :class:`Watchdog` (the property runner): the whole check runs in a worker that announces every
+  backend call to the parent first; a call still running after ``call_timeout_s`` has its input
+  read back, the worker is killed and the caller gets ``("hung", (A, B))``, to record and to avoid
+  on a rerun of the seeded search (:class:`KnownHang`).
+- :class:`RemoteBackend` (the hunter, the accuracy runner's user backends and replays): only each
+  ``distance`` call goes to a worker, answered within ``call_timeout_s`` or abandoned with
+  :class:`QueryTimeout` (the worker is then replaced).
 
-The first queries of each pair type (library start-up) are made on plain, well separated shapes
-with a longer deadline (``warm_up_timeout_s``, default :data:`WARM_UP_TIMEOUT_S`), so starting up
-is not mistaken for hanging; the reference kernels are compiled in the parent before the worker is
-forked (:func:`scabench.runs.warm_up.warm_up_kernels`), so the warm-up does not include numba's compilation.
-A warm-up query that raises is ignored (the checked queries will say what is wrong); one that does
-not return ends the warm-up, and a :class:`RemoteBackend` then answers every query of that pair type
-with :class:`QueryTimeout` at once. The worker is forked where the platform allows it (it then
-inherits compiled kernels and imported user modules), else spawned. Workers die with their parent
-(:func:`scabench.runs.lifecycle.die_with_parent`) and the temporary folder of a killed run is removed by
-the next one.
+The first queries of each pair type get ``warm_up_timeout_s`` (default :data:`WARM_UP_TIMEOUT_S`).
+Workers are forked where possible, else spawned, and die with their parent. Details: docs/verification.md#watched-worker
 """
 
 from __future__ import annotations
