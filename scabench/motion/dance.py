@@ -4,42 +4,15 @@ Per clip: retarget the motion (steps 1-4 of the paper's section IV.D, :mod:`scab
 then for each variant correct every frame's posture (steps 5-7) and measure the result with the
 **exact** model, whatever model the variant detected collisions with.
 
-Variants (readings of the paper; :data:`READINGS` quotes the sentence each rests on)
---------------------------------------------------------------------------------------
-``none``
-    The IK posture as is.
-``avoid``
-    Eqs (13)-(15) per frame, from the IK posture: for each limb in collision (d <= 0), adjust the
-    upper joint (shoulder or hip abduction) by eq (13), recompute, and if the lower segment still
-    collides adjust the lower joint (shoulder rotation or knee) by eq (15).
-``avoid+join``
-    ``avoid`` plus eq (16) as an additive term on the abduction for 0 < d < d_t.
-``avoid+join_each_dof``
-    ``avoid`` plus eq (16) on the joint the law corrects for the segment that is closest (eq 13's
-    abduction for the upper segment, eq 15's rotation or knee for the lower one).
-``avoid+join_band``
-    Eq (16) as a band |d| < d_t that replaces eqs (13)/(15) inside it (penetration included); eqs
-    (13)/(15) only deeper than d_t.
-``accumulate``
-    Eq (17) integrates: each frame starts from the previous frame's corrected posture plus the
-    IK's joint step, so a correction carries on until the motion itself moves the limb clear.
-``accumulate+join``
-    ``accumulate`` plus the additive eq (16) on the abduction.
-``iterate+smooth_join``
-    Not the paper: the correction is repeated until the limb is clear (at most ``max_iterations``
-    times, each step bounded), and the joining offset is a smoothstep from the correction at contact
-    to zero at d_t (:func:`reference_impl.avoidance.blended_joining_angle`).
+The variants (:data:`VARIANTS`) are readings of the paper's eqs (13)-(17): ``none``, ``avoid``,
+``avoid+join``, ``avoid+join_each_dof``, ``avoid+join_band``, ``accumulate``, ``accumulate+join``,
+and ``iterate+smooth_join`` (not the paper); :data:`READINGS` quotes the sentence each rests on.
+Scopes (:data:`SCOPES`): ``arms_torso``, the paper's case study (arm-torso pairs only), and
+``whole_body``, every pair with Table I's rules, beyond the paper. Where the paper is silent the
+choices are documented: a correction's sense increases the distance, ``theta_col`` = 2 degrees
+unless swept, ``p_c`` is the witness point on the limb, ``l`` of eq (14) the length of the segment hit.
 
-Scopes: ``arms_torso`` is the paper's case study ("Only collisions between the arms and the torso
-are investigated"): the law reacts to arm-torso pairs only and the metrics count only them;
-``whole_body`` is every pair of the model with Table I's rules, beyond the paper.
-
-Documented readings (the paper is silent): the sense of each correction is the one that increases
-the distance (its sign is read off the joint axis and the contact normal, since the paper's signs
-assume its own joint conventions); ``theta_col`` = 2 degrees unless swept; the collision point
-``p_c`` is the witness point on the limb; ``l`` in eq (14) is the length of the segment that was
-hit. Distances are what the geometry gives: the hanging upper arm is 2 cm clear of the torso (the
-paper's "the glenohumeral joint is located at a fixed distance of 2cm from the torso").
+Details (each reading, the scopes, the choices, the metrics): docs/case-study.md
 """
 
 from __future__ import annotations

@@ -4,28 +4,14 @@ Per frame (eq 17)::
 
     q[k+1] = clip(q[k] + J* v dt),      J* = W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1     (eq 18)
 
-computed as the equivalent ``(J^T J + lambda^2 W)^-1 J^T`` (push-through identity; an n_dof x n_dof
-solve instead of an m x m one). The task velocity is the target velocity plus a position-error
-feedback term, so that the integration does not drift:
+computed as the equivalent ``(J^T J + lambda^2 W)^-1 J^T``. The task velocity adds a feedback term
+on the tracking error (closed-loop IK), orientation rows are rotation vectors scaled to metres, and
+further DLS steps per frame (``IKOptions.iterations``) correct what is left. ``W`` is the joint-limit
+weighting of Chan & Dubey, with the direction of motion judged from a ``W = I`` predictor step in
+the same frame. Joint angles are finally clamped to the limits and to the actuator speed bound
+(``IKOptions.max_joint_speed``).
 
-    v dt = (x_d[k+1] - x_d[k]) + K dt (x_d[k] - x(q[k]))
-
-(closed-loop IK; with ``K dt = 1`` each step aims straight at the next target). Further DLS steps in
-the same frame (``IKOptions.iterations``) correct what is left, warm-started from the first. Orientation tasks use
-rotation vectors, ``log(R_d[k+1] R_d[k]^T) + K dt log(R_d[k] R(q[k])^T)`` against the angular
-Jacobian, scaled by a length (``orientation_scale``, metres per radian) so that every task row is in
-metres and one damping constant fits all.
-
-Joint-limit weighting in the gradient-projection style of Chan & Dubey (the paper's [1], Dariush
-et al.): with the performance criterion
-
-    H(q) = sum_i (u_i - l_i)^2 / (4 (u_i - q_i) (q_i - l_i)),
-
-``W_ii = 1 + |dH/dq_i|`` while joint i moves towards its nearer limit (|dH/dq_i| growing) and 1 otherwise.
-Chan & Dubey judge the direction from the previous step; here it is judged from a predictor step
-with ``W = I`` in the same frame, because a joint that rests at its limit has a zero previous step
-and would stay locked there for ever. Joint angles are finally clamped to the limits and to the
-actuator speed bound (``IKOptions.max_joint_speed``): a box around the frame's start posture.
+Details (the feedback term, orientation tasks, the weighting): docs/motion.md#inverse-kinematics
 """
 
 from __future__ import annotations

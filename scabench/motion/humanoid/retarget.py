@@ -1,26 +1,17 @@
 """Motion transfer from a BVH clip to the humanoid: steps 1-4 of the paper's Sec. IV.D.
 
-1. **Scale** (step 1): the unit vector of each human segment (shoulder->elbow, elbow->wrist,
-   hip->knee, knee->ankle) times the humanoid's length of that segment, chained from the humanoid's
-   own shoulder and hip joints, gives the elbow, wrist, knee and ankle targets.
-   Frames: the humanoid stands at the origin of its base (pelvis) frame, x forward, y left, z up.
-   The clip is brought into that frame by the skeleton map (axes, and metres: CMU BVH is Y-up with
-   1 unit = 0.056444 m), then the pelvis position and - with ``base_frame="pelvis"`` (default) - the
-   whole pelvis orientation are removed (the humanoid's pelvis is its fixed base, so the human
-   pelvis frame becomes the base frame; global translation and heading go with it). With
-   ``base_frame="heading"`` only the heading (yaw) is removed, and pelvis tilt shows in the waist
-   and hips instead.
-   The waist target is the chest's orientation relative to the base. Arm directions are taken
-   relative to the human chest and re-applied to the humanoid's chest, so that what matters for
-   arm-torso collisions - where the arm is relative to the torso - survives even where the waist
-   reaches a joint limit; leg directions are taken relative to the base.
+1. **Scale** (step 1): each human segment's unit vector times the humanoid's segment length,
+   chained from the humanoid's own shoulder and hip joints, gives the elbow, wrist, knee and ankle
+   targets, in the base (pelvis) frame (x forward, y left, z up) once the skeleton map has brought
+   the clip into it and the pelvis position and orientation (``base_frame="pelvis"``) or heading
+   only (``base_frame="heading"``) are removed. Arm directions are taken relative to the chest.
 2. **Initial posture** (step 2): least-squares fit of all joint angles to frame 0's targets
    within the joint limits (the paper adjusted them by hand).
 3. **IK** (steps 3-4): the weighted DLS IK of :mod:`.ik`, integrated frame by frame.
 
-Two passes make the targets reachable where they can be: pass 1 tracks the chest orientation with
-the waist joints alone; its achieved chest frames and shoulder positions (forward kinematics) carry
-the arm targets; pass 2 tracks everything with all joints.
+Two passes: pass 1 tracks the chest orientation with the waist joints alone, and its achieved chest
+frames and shoulder positions carry the arm targets; pass 2 tracks everything with all joints.
+Details: docs/motion.md#retargeting
 """
 
 from __future__ import annotations

@@ -1,26 +1,16 @@
 """Biovision hierarchy (BVH) motion capture: parsing and forward kinematics.
 
-A small parser written for the clips this project ships (the CMU "cgspeed" conversions) and for
-BVH files in general: any joint may carry any subset of the six channels ``Xposition Yposition
-Zposition Xrotation Yrotation Zrotation`` in any order, rotation channels compose in the order the
-file lists them, CRLF, LF and CR line endings may be mixed, and a malformed file raises
+A small parser for the clips this project ships (the CMU "cgspeed" conversions) and for BVH files
+in general: any joint may carry any subset of the six channels in any order, rotation channels
+compose in the order the file lists them, line endings may be mixed, and a malformed file raises
 :class:`ValueError` naming the file and the line.
 
-Conventions (those of the BVH format itself):
+Conventions are those of the BVH format: a joint's local transform is ``offset + (position
+channels)`` then ``R = R_c1(a1) @ R_c2(a2) @ R_c3(a3)`` for channels listed ``c1 c2 c3`` (degrees
+in the file); globally ``R_j = R_parent @ R_local``, ``p_j = p_parent + R_parent @ t_local``.
+Positions stay in the file's units; conversion to metres belongs to the skeleton map.
 
-- A joint's local transform is the translation ``offset + (position channels)`` followed by the
-  rotation ``R = R_c1(a1) @ R_c2(a2) @ R_c3(a3)`` for rotation channels listed ``c1 c2 c3``
-  (angles in degrees in the file, radians nowhere here).
-- Global: ``R_j = R_parent @ R_local`` and ``p_j = p_parent + R_parent @ t_local``.
-- Positions stay in the file's units; conversion to metres belongs to the skeleton map.
-
-Why not a library (evaluated on the 3602-frame 94_01 clip): ``bvhio`` 1.5.4 takes 4.1 s in
-``readAsHierarchy`` and poses the skeleton frame by frame through Python objects; ``bvh`` 0.3
-parses in 0.25 s but has no forward kinematics and reads channels one frame and joint at a time
-(about 1 ms per call); ``pybvh`` 0.9.0 is fast (0.03 s read, 0.15 s positions) and agrees with this
-module to 1e-14, but rejects position channels on non-root joints and any joint without exactly
-three rotation channels, and reports a bad motion row by its row in the data block, without the
-file name or the file's line number. This parser: 0.07 s read, 0.09 s positions of all joints.
+Details (and why not bvhio, bvh or pybvh): docs/motion.md#bvh
 """
 
 from __future__ import annotations
