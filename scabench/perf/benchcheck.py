@@ -1,20 +1,18 @@
 """Performance regression check: kernel time over coal's per-call time, against a committed baseline.
 
-Absolute times do not carry across machines (or across a busy and an idle hour of one shared
-machine); the ratio of a kernel's time to coal's per-call time on the same pairs, measured in the
-same run, mostly does. ``tests/benchmarks/baseline.json`` holds those ratios for the full and the
-quick benchmark runs; this module runs the benchmarks (pytest-benchmark), compares, prints a table
-and fails when a ratio worsened by more than the tolerance (25%).
-
-Noise on a shared machine is handled three ways: every figure is the best round (pytest-benchmark's
-``min``; coal's best loop), only ratios are compared, and a benchmark that fails the check is run
-again on its own (up to twice) and its best ratio over the attempts is kept.
+Absolute times do not carry across machines; the ratio of a kernel's time to coal's per-call time
+on the same pairs, measured in the same run, mostly does. ``tests/benchmarks/baseline.json`` holds
+those ratios for the full and the quick runs; this module runs the benchmarks (pytest-benchmark),
+compares, prints a table and fails when a ratio worsened by more than the tolerance (25%). Each
+figure is a best round, and a failing benchmark is run again on its own before it counts.
 
 Usage::
 
     python -m scabench.perf.benchcheck check [--quick]      # run, compare, exit 1 on a regression
     python -m scabench.perf.benchcheck baseline [--quick]   # (re)write the baseline on purpose: median of 3 runs
     python -m scabench.perf.benchcheck compare RESULTS.json # compare an existing pytest-benchmark JSON
+
+Details (noise handling): docs/performance.md
 """
 
 from __future__ import annotations
