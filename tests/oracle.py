@@ -3,70 +3,15 @@
 Nothing here imports or re-implements code from ``reference_impl``'s kernels; only the shape
 classes are read (through ``Shape.arrays()``).
 
-Signed distance from the support-function identity
---------------------------------------------------
-For convex bodies A and B with support functions ``h_A``, ``h_B``::
-
-    sd(A, B) = max over unit u of g(u),    g(u) = -(h_A(u) + h_B(-u)),
-
-exact for separated and for penetrating bodies (for penetrating bodies ``-max g`` is the
-translational penetration depth). The support functions are written out per kind:
-
-==================== =================================================
-sphere               ``c.u + r |u|``
-capsule              ``max(a.u, b.u) + r |u|``
-ellipsoid            ``c.u + |D R^T u|``
-elliptical capsule   ``c.u + |D R^T u| + h |z.u|``,  ``z = R[:, 2]``
-==================== =================================================
-
-``g`` is smooth on the unit sphere except on the *kink circles* ``{u : s.u = 0}`` where a
-segment's support switches ends (``s = b - a`` for a capsule, ``s = z`` for an elliptical capsule
-with ``h > 0``). The maximiser lies in one of the strata: an open smooth region (2-D), a kink
-circle (1-D), or an intersection of two kink circles (the isolated directions
-``+-(s_A x s_B)/|s_A x s_B|``). The oracle searches every stratum, derivative-free and batched
-over pairs (vectorised numpy):
-
-1. **Global sampling**: ``g`` on a Fibonacci lattice of ``n_directions`` unit vectors (default 6000,
-   spacing ~0.045 rad). Discrete local maxima (against the 10 nearest lattice neighbours) are
-   ranked by value, thinned by a greedy angular suppression, and the best ``n_starts`` are kept.
-2. **Smooth strata**: a batched Nelder-Mead maximisation of ``g`` in the tangent-plane chart
-   ``u(x) = normalise(u0 + x1 e1 + x2 e2)`` of every start, followed by two restarts with smaller
-   simplices (Nelder-Mead may stall on a ridge; the restarts and the 1-D stage cover that).
-3. **Kink circles**: each circle ``u(t) = cos t e1 + sin t e2`` (``e1, e2`` orthonormal, normal to
-   the segment) is sampled at ``n_circle`` angles, and the best discrete local maxima are refined by
-   a batched golden-section search to ``|dt| < 1e-13``. Points on the circle are exactly on the
-   kink, so the value of the ridge is resolved without the 2-D optimiser having to straddle it.
-4. **Kink intersections**: ``g`` is evaluated at ``+-(s_A x s_B)/|..|`` directly.
-
-The answer is the best candidate. Every candidate is ``g`` at a unit vector, so the oracle is a
-**certified lower bound** of the true signed distance up to rounding (about 1e-16 m for bodies
-within 1 m of the origin); its only failure mode is to miss the global maximum (reported too
-low), never to overshoot.
-
-Measured accuracy (``tests/test_closed_form.py`` checks these on every run, at 1e-11 relative):
-against references that do not use the support function - capsule/capsule and sphere/capsule
-through a long-double segment-segment distance (crossing, parallel, collinear and zero-length
-segments included), sphere/ellipsoid and sphere/elliptical capsule through Eberly's
-point-ellipsoid bisection (20:1 flat ellipsoids, centres inside and outside), round elliptical
-capsules against capsules - the largest deviation over ~600 random 1-50 cm pairs was 3.3e-16 m.
-For separated pairs of every type (hard configurations included) the oracle's lower bound meets
-the primal upper bound of :func:`closest_points` to <= 5e-16 m, and 7x denser sampling with 3x
-the starts never finds a better maximum (<= 1e-16 m) on shallow and deep penetrations. That is
-four orders of magnitude inside the 1e-11 target.
-
-Speed: about 80-150 pairs per second per core in batches of 128-256 pairs (capsule and
-elliptical-capsule pairs are the slow end: two kink circles), 25-80 ms for a single pair.
-
-Overlap test
-------------
-:func:`closest_points` is independent of the support-function identity: it minimises
-``|x - y|^2`` over points ``x in A``, ``y in B`` written in *primal* parametrisations (a point of
-the body is ``c + t s + M v`` with ``|v| <= 1``, ``|t| <= 1``), a convex problem solved with
-scipy's SLSQP from several starts. The returned points are projected to be feasible and checked
-by :func:`inside_residual`, so the returned gap is always an honest upper bound of the Euclidean
-distance; it is 0 (to ~1e-9 m) when the bodies intersect. :func:`surface_residual` and
-:func:`inside_residual` are point-membership functions written from the implicit descriptions of
-the bodies (not from their support functions).
+:func:`oracle_signed_distance` uses the support-function identity
+``sd(A, B) = max over unit u of -(h_A(u) + h_B(-u))``, exact for separated and penetrating bodies,
+and searches every stratum of the unit sphere (a Fibonacci lattice, batched Nelder-Mead on the
+smooth regions, golden-section search on the kink circles where a segment's support switches ends,
+and their intersections). Every candidate is a value of the objective at a unit vector, so the
+answer is a **certified lower bound** that can only miss the maximum, never overshoot (measured
+within 3.3e-16 m of the closed-form references, ``tests/test_closed_form.py``). :func:`closest_points` is an
+independent primal upper bound (SLSQP); :func:`surface_residual` and :func:`inside_residual` are
+membership functions from the bodies' implicit descriptions. Details: docs/oracle.md
 """
 
 from __future__ import annotations

@@ -1,39 +1,18 @@
 """Seeded, stratified pair generators for the oracle-agreement tests.
 
 For every unordered pair type of :data:`reference_impl.PAIR_KINDS` and every distance category
-(:data:`CATEGORIES`) :func:`generate_pairs` returns ``n`` pairs whose signed distance, as measured
-by the independent oracle (:mod:`oracle`), lies in the category:
+(:data:`CATEGORIES`: far > 5 cm, near 0-1 cm, touching |d| < 1e-12, shallow -1 cm-0, deep < -1 cm)
+:func:`generate_pairs` returns ``n`` pairs of 1-50 cm shapes whose signed distance, as measured by
+the independent oracle (:mod:`oracle`), lies in the category.
 
-============ =================================================================
-far          ``d > 5 cm`` (5-50 cm)
-near         ``0 < d < 1 cm`` (log-uniform 1e-8 .. 1e-2 m, so tiny gaps occur)
-touching     ``|d| < 1e-12`` (B moved by ``-d * normal`` until the oracle reads < 1e-12)
-shallow      ``-1 cm < d < 0`` (log-uniform depths 1e-8 .. 1e-2 m)
-deep         ``d < -1 cm``
-============ =================================================================
+Hard configurations (zero-length and flat shapes, parallel, coaxial and intersecting axes, on-axis
+placements, one body inside the other) are mixed in on purpose and recorded per pair in
+``PairSet.recipe``. B is moved along the oracle's optimal direction towards the target distance and
+a pair is kept only if the full oracle places it in the category. Everything is drawn from
+``numpy.random.default_rng`` seeded by ``(seed, pair type, category)``, so a set is reproducible
+from its arguments.
 
-Shapes are 1-50 cm: radii and semi-axes log-uniform in [0.5, 25] cm (diameters 1-50 cm),
-segment lengths (capsule ``|b - a|``, elliptical capsule ``2 h``) uniform in [1, 50] cm, centres
-within about 1 m of the origin.
-
-Hard configurations are mixed in on purpose, recorded per pair in
-``PairSet.recipe``:
-
-- per shape: zero-length capsule (``a = b``), ``half_length = 0``, ``a = b`` cross-section,
-  ``a = b = c``, very flat ellipsoids and elliptical capsules (20:1);
-- per pair: ``parallel`` and ``coaxial`` axes, ``intersecting`` axes, ``on_axis`` (the other
-  body's centre, or a capsule's end on its axis line, on a principal axis of an ellipsoidal body;
-  for an elliptical capsule's x/y axis this is a point on the cross-section ellipse's axis),
-  ``inside`` / ``contains`` (one body fully inside the other), and ``random``.
-
-Placement: a candidate is built, then B is translated along the oracle's optimal direction by
-``(target - d)`` two or three times with cheap oracle settings (for separated bodies one step is
-exact; for symmetric recipes the move is snapped to the symmetry axis so the configuration keeps
-its symmetry); candidates the cheap oracle places in the category are then measured with the full
-oracle (touching pairs get two more full-accuracy moves first) and kept only if that measurement
-lies in the category. ``inside``, ``contains`` and ``intersecting`` are not moved and are only used
-for ``deep``. Everything is drawn from ``numpy.random.default_rng`` seeded by
-``(seed, pair type, category)``, so a set is reproducible from its arguments.
+Details (ranges, recipes, placement): docs/oracle.md#pair-generator
 """
 
 from __future__ import annotations

@@ -1,19 +1,14 @@
 """The exact kernels against the independent oracle, per pair type and distance category.
 
-For every pair of :mod:`pairgen` (both argument orders) the kernel result must satisfy:
-
-- no NaN or inf, result arrays of the documented shapes;
-- ``|d - d_oracle| <= 1e-9 m`` (scaled with the shapes' size beyond 50 cm);
-- the witness points lie on the surfaces within 1e-9 m (independent implicit residuals,
-  :func:`oracle.surface_residual`) and ``point_b - point_a = d * normal``;
-- ``normal`` is a unit vector and an *optimal* direction: ``g(normal) >= d - 1e-9`` where ``g`` is
-  the support-function objective (this holds whether or not the optimum is unique);
-- for separated and touching pairs, where the optimal direction is unique, ``normal`` is within
-  1e-3 rad of the oracle's (a loose check: the oracle's direction is determined only to
-  ~sqrt(error / curvature)).
+For every pair of :mod:`pairgen` (both argument orders) the kernel result must be finite with the
+documented shapes, within 1e-9 m of the oracle's distance (scaled beyond 50 cm), with witness
+points on the surfaces (:func:`oracle.surface_residual`), ``point_b - point_a = d * normal``, and a
+unit ``normal`` that is an *optimal* direction; for separated and touching pairs, where it is
+unique, within 1e-3 rad of the oracle's.
 
 ``make test`` runs :data:`pairgen.DEFAULT_N` pairs per pair type and category; the ``slow`` test
 runs :data:`pairgen.SLOW_N` per category (2000 per pair type) with a different seed.
+Details: docs/oracle.md#agreement-test
 """
 
 from __future__ import annotations
