@@ -1,18 +1,18 @@
 """Accuracy runner: every backend against the exact reference, per case, with sign and timing.
 
 One unit per (family, backend). A unit regenerates its family's seeded cases, evaluates the exact
-reference and the backend on each, and returns one tidy row per case (``status`` ``ok``,
-``unsupported``, ``no_signed_distance``, ``error``, ``timeout``, ``crash`` or ``not_replayed``;
-never a silent number), with the error, the sign agreement where the reference is at least 1e-9 m
-from zero, and the median per-call time.
+reference and the backend on each, and returns one tidy row per case:
 
-A user backend (``package.module:factory``) and any case saved because a query on it never
-returned are queried in a watched worker (:class:`scabench.verify.watchdog.RemoteBackend`): a query
-that raises, returns no result, never returns or crashes gives a row with that status and the
-reason, and the unit goes on; such rows carry no time. A daemonic process (a Dask worker) cannot
-start that worker: there such cases get ``not_replayed``.
+``case_id, family, pair, category, reference_category, backend, version, status, reason, distance,
+reference_distance, error, abs_error, sign_agrees, witness_error, tessellation, hausdorff_a,
+hausdorff_b, time_s``
 
-Details (the columns, each status): docs/verification.md#accuracy-runner
+``status`` is ``ok``, ``unsupported``, ``no_signed_distance`` (never a silent number), ``error``,
+``timeout``, ``crash`` or ``not_replayed``. A user backend (``package.module:factory``) and any case
+saved because a query on it never returned are queried in a watched worker
+(:class:`scabench.verify.watchdog.RemoteBackend`), so a query that raises, hangs or crashes gives a
+row with that status and the unit goes on; such rows carry no time.
+Details (each column and status, daemonic processes): docs/verification.md#accuracy-runner
 """
 
 from __future__ import annotations
