@@ -5,7 +5,7 @@ Two phases per pair type. *Search*: hypothesis generates body-sized pairs and is
 the simplest pair whose error is still at least half the worst one found, and that minimal
 counterexample is saved under ``cases/found/`` so the accuracy suite replays it.
 
-A hunt always ends: every query runs in a watched worker
+A hunt always ends: by default every query runs in a watched worker
 (:class:`scabench.verify.watchdog.RemoteBackend`); one that does not return within
 ``call_timeout_s`` is saved as a finding and not queried again, and after
 :data:`MAX_QUERY_FAILURES` of them the hunt stops. The whole hunt has a wall-clock budget

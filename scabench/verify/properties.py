@@ -8,8 +8,8 @@ the largest violation; ``hypothesis.find`` shrinks it to a minimal counterexampl
 Violations are in metres, each a maximum over named components judged against ``rtol`` or
 ``witness_rtol`` times ``max(LENGTH_SCALE_M, size)`` (:class:`Tolerances`, :data:`EXACT_TOLERANCES`,
 :data:`SOLVER_TOLERANCES`); a tessellated backend's Hausdorff errors are added where a property
-refers to the exact shapes. Marker outcomes are skipped and counted, never read as 0. Each check runs
-in a worker watched per call (:mod:`scabench.verify.watchdog`): a query that never returns is saved
+refers to the exact shapes. Marker outcomes are skipped and counted, never read as 0. By default each
+check runs in a worker watched per call (:mod:`scabench.verify.watchdog`): a query that never returns is saved
 as a counterexample, counted as ``hung``, and the check is run again without it.
 
 Details (each property's components, the tolerances, hung queries): docs/verification.md#property-conformance
