@@ -3,28 +3,16 @@
 One unit per (family, backend). A unit regenerates its family's seeded cases, evaluates the exact
 reference and the backend on each, and returns one tidy row per case:
 
-``case_id, family, pair, category, backend, version, status, reason, distance, reference_distance,
-error, abs_error, sign_agrees, witness_error, tessellation, hausdorff_a, hausdorff_b, time_s``
+``case_id, family, pair, category, reference_category, backend, version, status, reason, distance,
+reference_distance, error, abs_error, sign_agrees, witness_error, tessellation, hausdorff_a,
+hausdorff_b, time_s``
 
 ``status`` is ``ok``, ``unsupported``, ``no_signed_distance`` (never a silent number), ``error``,
-``timeout`` or ``crash``;
-``error`` is ``distance - reference_distance``; ``sign_agrees`` compares signs where the reference is
-at least 1e-9 m from zero (touching cases carry no sign); ``time_s`` is the median of repeated
-per-call timings of that query (the harness overhead is the same for every backend).
-
-A user backend (``package.module:factory``) is queried in a watched worker process
-(:class:`scabench.verify.watchdog.RemoteBackend`, ``call_timeout_s`` per call): a query that raises, returns
-something that is not a result (a string, a NaN), never returns or crashes the worker gives a row
-with status ``error``, ``timeout`` or ``crash`` and the reason, and the unit goes on. Its rows carry
-no time (``time_s`` is NaN). A built-in backend is queried in this process; one that raises gives
-an ``error`` row too.
-
-A regression case saved because a query on it never returned (``finding = "timeout"`` or
-``"crash"`` from the hunter, ``hung_after_s`` from the property runner) is replayed in a worker
-process (:class:`scabench.verify.watchdog.RemoteBackend`) with :data:`REPLAY_CALL_TIMEOUT_S`: if the library
-still does not return, the row has status ``timeout`` (or ``crash``), and the unit goes on. Such rows
-carry no time (``time_s`` is NaN: a call through the worker is not comparable). A daemonic process
-(a Dask worker) cannot start that worker: there such cases get status ``not_replayed``.
+``timeout``, ``crash`` or ``not_replayed``. A user backend (``package.module:factory``) and any case
+saved because a query on it never returned are queried in a watched worker
+(:class:`scabench.verify.watchdog.RemoteBackend`), so a query that raises, hangs or crashes gives a
+row with that status and the unit goes on; such rows carry no time.
+Details (each column and status, daemonic processes): docs/verification.md#accuracy-runner
 """
 
 from __future__ import annotations
