@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import gzip
+import json
 import os
 import time
 from pathlib import Path
@@ -11,8 +13,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from scabench.atomic import atomic_write_json, atomic_write_text
-from scabench.motion.dance import SCOPES, VARIANTS, DanceConfig, correct_trajectory, dance_metrics
+from scabench.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
+from scabench.motion.dance import SCOPES, VARIANTS, DanceConfig, correct_trajectory, dance_metrics, scope_rows
+from scabench.motion.data import CMU_CREDIT
+from scabench.motion.humanoid import load_humanoid, retarget_clip
+from scabench.motion.humanoid.continuity import DEFAULT_SPEED_BAR, joint_jumps, mocap_speed
+from scabench.motion.mocap.skeleton_map import load_skeleton_map
+from scabench.runs.units import Unit, run_units
 
 __all__ = ["dance_unit", "run_dance", "METRIC_KEYS", "clip_label", "continuity_unit", "THETA_SWEEP_DEG"]
 
@@ -62,9 +69,6 @@ def _file_stamp(path) -> tuple:
 
 @functools.lru_cache(maxsize=4)
 def _retarget_cached(clip: str, skeleton_map: str | None, stamps: tuple):
-    from scabench.motion.humanoid import load_humanoid, retarget_clip
-    from scabench.motion.mocap.skeleton_map import load_skeleton_map
-
     model = load_humanoid()
     smap = load_skeleton_map(skeleton_map) if skeleton_map else None
     return model, retarget_clip(clip, model=model, skeleton_map=smap)
@@ -88,9 +92,7 @@ def continuity_unit(clip: str, skeleton_map: str | None = None) -> pd.DataFrame:
     where the IK's actuator bound stopped a joint), ``jumps`` (JSON list of
     :class:`scabench.motion.humanoid.continuity.JointJump` dicts) and ``speed_bar_rad_s``.
     """
-    import json
 
-    from scabench.motion.humanoid.continuity import DEFAULT_SPEED_BAR, joint_jumps, mocap_speed
 
     model, r = _retarget(clip, skeleton_map)
     speed = mocap_speed(r.human).max(axis=1)
@@ -107,10 +109,6 @@ def continuity_unit(clip: str, skeleton_map: str | None = None) -> pd.DataFrame:
 
 
 def _write_series(path: Path, model, q, distances, rows, variant: str) -> None:
-    import gzip
-
-    from scabench.atomic import atomic_write_bytes
-
     cols = {f"q:{name}": q[:, i] for i, name in enumerate(model.dof_names)}
     names = model.pair_names
     cols.update({f"d:{names[r][0]}|{names[r][1]}": distances[:, j] for j, r in enumerate(rows)})
@@ -170,8 +168,6 @@ def dance_unit(clip: str, collision_model: str, variant: str, series_dir: str | 
             metrics, distances = dance_metrics(model, q, r.q, r.fps, _arm_targets(r, "wrist"),
                                                elbow_targets=_arm_targets(r, "elbow"), scope=scope)
             if series_dir and np.isclose(theta, base_theta) and (series_scopes is None or scope in series_scopes):
-                from scabench.motion.dance import scope_rows
-
                 _write_series(Path(series_dir) / series_name(variant, scope), model, q, distances,
                               scope_rows(model, scope), variant)
             row = {"clip": clip_label(clip), "collision_model": collision_model, "variant": variant, "scope": scope,
@@ -196,8 +192,6 @@ def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_
     metrics : dict
         The content of metrics.json.
     """
-    from scabench.motion.data import CMU_CREDIT
-    from scabench.runs.units import Unit, run_units
 
     config = DanceConfig() if config is None else config
     for v in variants:
@@ -242,8 +236,6 @@ def run_dance(clip: str, collision_model: str = "exact", variants=VARIANTS, out_
 
 
 def _continuity_record(row) -> dict:
-    import json
-
     return {"skeleton_map": row["skeleton_map"], "speed_bar_rad_s": float(row["speed_bar_rad_s"]),
             "max_mocap_speed_rad_s": float(row["max_mocap_speed_rad_s"]),
             "mocap_fast_steps": int(row["mocap_fast_steps"]), "frames_at_speed_bound": int(row["frames_at_speed_bound"]),

@@ -9,6 +9,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from scabench.backends import BackendUnavailable, get_backend
+from scabench.motion.dance import VARIANTS
+from scabench.motion.dance_units import THETA_SWEEP_DEG, clip_label, continuity_unit, dance_unit
+from scabench.perf.timing import perf_unit
+from scabench.runs.units import Unit
+from scabench.verify.accuracy import accuracy_units
+from scabench.verify.hunt import hunt_unit
+
 __all__ = ["REPORT_BACKENDS", "HUNT_BACKENDS", "HUNT_PAIRS", "plan_units", "SuiteOptions"]
 
 #: Backends of the report's accuracy section (every peer, three tessellation levels of the hulls).
@@ -51,13 +59,6 @@ class SuiteOptions:
 
 def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list) -> dict[str, list]:
     """The units of every section of the suite."""
-    from scabench.backends import BackendUnavailable, get_backend
-    from scabench.motion.dance import VARIANTS
-    from scabench.motion.dance_units import THETA_SWEEP_DEG, clip_label, continuity_unit, dance_unit
-    from scabench.perf.timing import perf_unit
-    from scabench.runs.units import Unit
-    from scabench.verify.accuracy import accuracy_units
-    from scabench.verify.hunt import hunt_unit
 
     backends = []
     for name in options.backends:

@@ -14,11 +14,19 @@ import shutil
 import subprocess
 import sys
 import time
+from importlib import metadata
 from pathlib import Path
 
 import pandas as pd
 
-from scabench.atomic import atomic_write_csv, atomic_write_json
+from scabench.atomic import TEMP_SUFFIX, atomic_write_csv, atomic_write_json
+from scabench.motion.data import clip_path, load_clip_registry
+from scabench.report.plan import SuiteOptions, plan_units
+from scabench.report.render import render_report
+from scabench.runs.units import run_units
+from scabench.runs.warm_up import warm_up_kernels
+from scabench.verify.accuracy import summarize
+from scabench.verify.cases import load_families
 
 __all__ = ["run_suite", "MANIFEST_KEYS", "TABLES", "TIMING_COLUMNS", "REPORT_MARKERS"]
 
@@ -68,8 +76,6 @@ def _sources() -> dict:
 
 
 def _versions() -> dict:
-    from importlib import metadata
-
     out = {"python": platform.python_version()}
     for dist in ("numpy", "numba", "python-fcl", "coal", "trimesh", "hypothesis", "pandas", "mujoco", "scabench"):
         try:
@@ -96,8 +102,6 @@ def _sha256(path: Path) -> str:
 
 
 def _find_clips(quick: bool, skipped: list) -> list[str]:
-    from scabench.motion.data import clip_path, load_clip_registry
-
     names = list(load_clip_registry())
     if quick:
         names = [n for n in names if "131_01" in n] or names[:1]
@@ -128,7 +132,6 @@ def _check_name(name: str) -> None:
 
 def _remove_stale_temp_files(out: Path) -> int:
     """Delete temporary files a killed run left behind (an atomic write cut short by SIGKILL)."""
-    from scabench.atomic import TEMP_SUFFIX
 
     stale = [p for p in out.rglob(f".*{TEMP_SUFFIX}") if p.is_file()]
     for path in stale:
@@ -161,7 +164,6 @@ def _prepare_folder(out: Path, *, resume: bool, force: bool) -> Path:
 
 def _execute(plan: dict, out: Path, *, workers, progress: bool, failures: list) -> dict[str, pd.DataFrame]:
     """Run (or reuse) every unit of the plan, section by section; one table per section."""
-    from scabench.runs.units import run_units
 
     results = {}
     for section in ("accuracy", "hunt", "dance", "continuity", "perf"):
@@ -174,7 +176,6 @@ def _execute(plan: dict, out: Path, *, workers, progress: bool, failures: list) 
 
 def _write_tables(out: Path, tables: dict) -> tuple:
     """Write the raw CSV tables of a report; returns accuracy, its summary, dance and continuity."""
-    from scabench.verify.accuracy import summarize
 
     accuracy = tables["accuracy"]
     summary = summarize(accuracy) if len(accuracy) else pd.DataFrame()
@@ -231,10 +232,6 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
         If ``name`` is not a plain folder name; if the report folder exists and neither ``resume`` nor
         ``force`` is given; if ``force`` would delete a non-empty folder that is not a report.
     """
-    from scabench.motion.data import clip_path
-    from scabench.report.plan import SuiteOptions, plan_units
-    from scabench.runs.warm_up import warm_up_kernels
-    from scabench.verify.cases import load_families
 
     _check_name(name)
     if workers is not None and workers < 1:
@@ -277,7 +274,6 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     sources["changed_during_run"] = _sources()["sha256"] != sources["sha256"]
     if sources["changed_during_run"]:
         _warn("the Python sources changed during the run; its units may mix two versions of the code")
-    from scabench.report.render import render_report
 
     render_report(out, manifest, accuracy, summary, tables["hunt"], dance, tables["perf"], clips, continuity,
                   benchmarks=None if benchmarks is None else Path(benchmarks))

@@ -15,7 +15,6 @@ import csv
 import datetime as dt
 import gzip
 import hashlib
-import io
 import json
 import os
 import platform
@@ -29,8 +28,8 @@ from importlib import metadata
 from pathlib import Path
 
 import pytest
+from cli_runs import quick_run_args, run_cli
 
-from scabench import cli
 from scabench.motion.data import CMU_CREDIT, load_clip_registry
 from scabench.report.run import MANIFEST_KEYS, REPO_ROOT, TABLES, TIMING_COLUMNS
 from scabench.verify.cases import default_family_paths
@@ -46,19 +45,12 @@ SECTIONS = ("The paper's claims, checked", "Accuracy against the exact reference
 WAIT_FOR_UNITS_S = 600
 
 
-def _run_cli(args: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main(args)
-    return code, out.getvalue(), err.getvalue()
 
 
-def _quick(root: Path, name: str, *extra: str) -> list[str]:
-    return ["run", "--quick", "--no-progress", "--out", str(root), "--name", name, *extra]
 
 
 def _scabench_run(root: Path, name: str, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "scabench.cli", *_quick(root, name, "--workers", "2", *extra)]
+    return [sys.executable, "-m", "scabench.cli", *quick_run_args(root, name, "--workers", "2", *extra)]
 
 
 def _table_without_timing(path: Path) -> list[list[str]]:
@@ -392,7 +384,7 @@ def test_existing_report_is_not_overwritten_without_force(tmp_path):
     existing = tmp_path / "mine"
     existing.mkdir()
     (existing / "report.md").write_text("precious")
-    code, _, err = _run_cli(_quick(tmp_path, "mine"))
+    code, _, err = run_cli(quick_run_args(tmp_path, "mine"))
     assert code == 2
     assert "--force" in err and "--resume" in err and "Traceback" not in err
     assert (existing / "report.md").read_text() == "precious"
@@ -403,14 +395,14 @@ def test_force_does_not_delete_a_folder_that_is_not_a_report(tmp_path):
     folder = tmp_path / "notes"
     folder.mkdir()
     (folder / "notes.txt").write_text("keep me")
-    code, _, err = _run_cli(_quick(tmp_path, "notes", "--force"))
+    code, _, err = run_cli(quick_run_args(tmp_path, "notes", "--force"))
     assert code == 2 and "not a scabench report" in err
     assert (folder / "notes.txt").read_text() == "keep me"
 
 
 @pytest.mark.parametrize("name", ["../elsewhere", "a/b", "..", ""])
 def test_report_name_must_be_a_plain_folder_name(tmp_path, name):
-    code, _, err = _run_cli(_quick(tmp_path / "reports", name))
+    code, _, err = run_cli(quick_run_args(tmp_path / "reports", name))
     assert code == 2 and "--name" in err
     assert not (tmp_path / "elsewhere").exists() and not (tmp_path / "reports").exists()
 
@@ -443,7 +435,7 @@ def report_without_data(tmp_path_factory):
         mp.setattr(scabench.motion.data, "cache_dir", lambda: empty / "cache")
         mp.setattr(scabench.motion.data, "_download", no_download)
         mp.setattr(scabench.backends, "get_backend", get_backend)
-        code, out, err = _run_cli(_quick(root, "nodata", "--force"))
+        code, out, err = run_cli(quick_run_args(root, "nodata", "--force"))
     return old, code, out, err
 
 

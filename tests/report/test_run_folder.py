@@ -3,18 +3,15 @@ only on report folders, and unusable ``--out`` folders refused before any work."
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from cli_runs import quick_run_args, run_cli
 from clips import short_clip
 
-from scabench import cli
 from scabench.motion.dance_units import clip_label
 from scabench.runs.lock import LOCK_NAME, FolderBusy, FolderLock
 
@@ -24,15 +21,8 @@ HOLDER = ("import sys, time\nfrom scabench.runs.lock import FolderLock\nFolderLo
           "print('held', flush=True)\ntime.sleep(600)\n")
 
 
-def _run_cli(args: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main(args)
-    return code, out.getvalue(), err.getvalue()
 
 
-def _quick(root: Path, name: str, *extra: str) -> list[str]:
-    return ["run", "--quick", "--no-progress", "--out", str(root), "--name", name, *extra]
 
 
 @pytest.mark.parametrize("flag", ["--resume", "--force"])
@@ -40,7 +30,7 @@ def test_resume_and_force_leave_a_folder_that_is_not_a_report_alone(tmp_path, fl
     draft = tmp_path / "victim" / "notes" / ".draft.tmp"
     draft.parent.mkdir(parents=True)
     draft.write_text("my notes")
-    code, _, err = _run_cli(_quick(tmp_path, "victim", flag))
+    code, _, err = run_cli(quick_run_args(tmp_path, "victim", flag))
     assert code == 2
     assert "not a scabench report" in err and flag in err
     assert draft.read_text() == "my notes"
@@ -64,7 +54,7 @@ def held(tmp_path):
 @pytest.mark.parametrize("extra", [(), ("--resume",), ("--force",)])
 def test_a_folder_in_use_by_a_live_run_is_refused(tmp_path, held, extra):
     folder, pid = held
-    code, _, err = _run_cli(_quick(tmp_path, "busy", *extra))
+    code, _, err = run_cli(quick_run_args(tmp_path, "busy", *extra))
     assert code == 2
     assert f"in use by another scabench run (pid {pid}" in err
     assert (folder / "units").is_dir(), "--force did not delete the live run's folder"
@@ -86,7 +76,7 @@ def test_the_lock_of_a_killed_run_is_taken_over_and_released(tmp_path):
 def test_out_pointing_at_a_file_is_a_usage_error(tmp_path):
     target = tmp_path / "a_file"
     target.write_text("not a folder")
-    code, _, err = _run_cli(_quick(target, "x"))
+    code, _, err = run_cli(quick_run_args(target, "x"))
     assert code == 2 and "is a file, not a folder" in err and "Traceback" not in err
     assert target.read_text() == "not a folder"
 
@@ -97,7 +87,7 @@ def test_a_read_only_out_is_refused_before_any_work(tmp_path):
     folder.mkdir()
     folder.chmod(0o500)
     try:
-        code, _, err = _run_cli(_quick(folder, "x", "--resume"))
+        code, _, err = run_cli(quick_run_args(folder, "x", "--resume"))
     finally:
         folder.chmod(0o700)
     assert code == 2 and "is not writable" in err
@@ -117,7 +107,7 @@ def test_dance_outputs_stay_under_out_whatever_the_clip_path(tmp_path, monkeypat
     short_clip(20, tmp_path / "walk30")
     monkeypatch.chdir(work)
     for clip in ("x/walk.BVH", "../walk30"):
-        code, _, err = _run_cli(["dance", "--clip", clip, "--variants", "none", "--out", "out"])
+        code, _, err = run_cli(["dance", "--clip", clip, "--variants", "none", "--out", "out"])
         assert code == 0, err
     assert (work / "out" / "walk" / "exact" / "metrics.json").is_file()
     assert (work / "out" / "walk30" / "exact" / "metrics.json").is_file()

@@ -7,18 +7,16 @@ unchanged unit is reused and listed in ``units/reused.jsonl``).
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from cli_runs import TINY_FAMILY, run_cli
 from clips import QUICK_CLIP, short_clip
 
 import scabench.runs.units
-from scabench import cli
 from scabench.motion.data import clip_path
 from scabench.runs.units import Unit, run_units, unit_dependencies, unit_paths
 
@@ -118,24 +116,8 @@ def make_backend():
     return Shifted()
 """
 
-FAMILY = """\
-schema_version = 1
-name = "tiny"
-pair = ["sphere", "sphere"]
-description = "one special case"
-
-[[special]]
-name = "apart"
-a = { kind = "sphere", center = [0.0, 0.0, 0.0], radius = 0.1 }
-b = { kind = "sphere", center = [0.5, 0.0, 0.0], radius = 0.1 }
-"""
 
 
-def _run_cli(args: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main(args)
-    return code, out.getvalue(), err.getvalue()
 
 
 def test_accuracy_with_a_changed_user_backend_is_recomputed(tmp_path, monkeypatch):
@@ -145,13 +127,13 @@ def test_accuracy_with_a_changed_user_backend_is_recomputed(tmp_path, monkeypatc
     plugin_dir.mkdir()
     monkeypatch.syspath_prepend(str(plugin_dir))
     family = tmp_path / "tiny.toml"
-    family.write_text(FAMILY)
+    family.write_text(TINY_FAMILY)
     out = tmp_path / "acc"
     errors = []
     for shift in (0.25, 0.5):
         (plugin_dir / "shifted_plugin.py").write_text(PLUGIN.format(shift=shift))
         monkeypatch.delitem(sys.modules, "shifted_plugin", raising=False)
-        code, _, err = _run_cli(["accuracy", "--cases", str(family), "--backends", "shifted_plugin:make_backend",
+        code, _, err = run_cli(["accuracy", "--cases", str(family), "--backends", "shifted_plugin:make_backend",
                                  "--out", str(out), "--workers", "1", "--no-progress"])
         assert code == 0, err
         rows = pd.read_csv(out / "accuracy.csv")
@@ -164,7 +146,7 @@ def test_dance_on_a_replaced_clip_is_recomputed(tmp_path):
     seen = []
     for frames in (40, 30):
         short_clip(frames, clip)
-        code, _, err = _run_cli(["dance", "--clip", str(clip), "--variants", "none", "--out", str(out)])
+        code, _, err = run_cli(["dance", "--clip", str(clip), "--variants", "none", "--out", str(out)])
         assert code == 0, err
         seen.append(json.loads((out / "walk" / "exact" / "metrics.json").read_text())["frames"])
     assert seen == [40, 30]
@@ -179,9 +161,9 @@ def test_a_damaged_shipped_clip_is_checked_again_when_its_units_are_reused(tmp_p
     (data / entry.file).write_bytes(clip_path(QUICK_CLIP).read_bytes())
     monkeypatch.setenv("SCABENCH_DATA", str(data))
     args = ["dance", "--clip", QUICK_CLIP, "--variants", "none", "--out", str(tmp_path / "dance"), "--offline"]
-    code, _, err = _run_cli(args)
+    code, _, err = run_cli(args)
     assert code == 0, err
     with open(data / entry.file, "ab") as fh:
         fh.write(b"0 0 0\n")
-    code, _, err = _run_cli(args)
+    code, _, err = run_cli(args)
     assert code == 2 and "sha256" in err and str(data / entry.file) in err

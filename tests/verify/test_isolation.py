@@ -4,8 +4,6 @@ factory that raises is a one-line error (exit 2). Workers do not outlive their p
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
 import signal
 import subprocess
@@ -16,8 +14,8 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from cli_runs import OVERLAPPING_SPECIAL, TINY_FAMILY, run_cli
 
-from scabench import cli
 from scabench.runs.lifecycle import make_temp_folder, pid_alive
 
 PLUGIN = '''\
@@ -79,22 +77,6 @@ def factory_raises():
     raise RuntimeError("no licence")
 '''
 
-FAMILY = """\
-schema_version = 1
-name = "tiny"
-pair = ["sphere", "sphere"]
-description = "two special cases"
-
-[[special]]
-name = "apart"
-a = { kind = "sphere", center = [0.0, 0.0, 0.0], radius = 0.1 }
-b = { kind = "sphere", center = [0.5, 0.0, 0.0], radius = 0.1 }
-
-[[special]]
-name = "overlapping"
-a = { kind = "sphere", center = [0.0, 0.0, 0.0], radius = 0.1 }
-b = { kind = "sphere", center = [0.15, 0.0, 0.0], radius = 0.1 }
-"""
 
 #: Short limits so the hanging plugin costs seconds (the watched worker is killed after them).
 LIMITS = ["--call-timeout", "1", "--warm-up-timeout", "2"]
@@ -111,18 +93,13 @@ def plugin(tmp_path, monkeypatch):
     return folder
 
 
-def _run_cli(args: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main(args)
-    return code, out.getvalue(), err.getvalue()
 
 
 def test_accuracy_turns_every_misbehaviour_into_rows(plugin, tmp_path):
     family = tmp_path / "tiny.toml"
-    family.write_text(FAMILY)
+    family.write_text(TINY_FAMILY + OVERLAPPING_SPECIAL)
     backends = [f"misbehaving_plugin:{mode}" for mode in EXPECTED_STATUS]
-    code, out, err = _run_cli(["accuracy", "--cases", str(family), "--backends", *backends, "--out",
+    code, out, err = run_cli(["accuracy", "--cases", str(family), "--backends", *backends, "--out",
                                str(tmp_path / "acc"), "--workers", "1", "--no-progress", *LIMITS])
     assert code == 0, err
     assert "Traceback" not in err
@@ -144,7 +121,7 @@ def test_accuracy_turns_every_misbehaviour_into_rows(plugin, tmp_path):
 @pytest.mark.parametrize("command", ["accuracy", "hunt", "properties"])
 def test_a_plugin_that_raises_on_load_is_a_usage_error(plugin, tmp_path, command, spec, message):
     flag = "--backends" if command == "accuracy" else "--backend"
-    code, _, err = _run_cli([command, flag, spec, "--no-save" if command != "accuracy" else "--no-progress"]
+    code, _, err = run_cli([command, flag, spec, "--no-save" if command != "accuracy" else "--no-progress"]
                             + (["--out", str(tmp_path / "x")] if command != "hunt" else []))
     assert code == 2
     assert message in err and "Traceback" not in err
@@ -153,7 +130,7 @@ def test_a_plugin_that_raises_on_load_is_a_usage_error(plugin, tmp_path, command
 @pytest.mark.parametrize("mode, status", [("raises", "error"), ("hangs", "timeout"), ("crashes", "crash")])
 def test_hunt_records_a_failing_backend_as_a_finding(plugin, tmp_path, mode, status):
     found = tmp_path / "found"
-    code, out, err = _run_cli(["hunt", "--backend", f"misbehaving_plugin:{mode}", "--pair", "sphere-sphere",
+    code, out, err = run_cli(["hunt", "--backend", f"misbehaving_plugin:{mode}", "--pair", "sphere-sphere",
                                "--budget", "5", "--found-dir", str(found), *LIMITS])
     assert code == 0, err
     assert "Traceback" not in err
@@ -165,7 +142,7 @@ def test_hunt_records_a_failing_backend_as_a_finding(plugin, tmp_path, mode, sta
 
 @pytest.mark.parametrize("mode, status", [("raises", "error"), ("hangs", "hung")])
 def test_properties_record_a_failing_backend_as_a_failed_property(plugin, tmp_path, mode, status):
-    code, out, err = _run_cli(["properties", "--backend", f"misbehaving_plugin:{mode}", "--pair", "sphere-sphere",
+    code, out, err = run_cli(["properties", "--backend", f"misbehaving_plugin:{mode}", "--pair", "sphere-sphere",
                                "--property", "symmetry", "--budget", "3", "--no-save", "--no-progress",
                                "--out", str(tmp_path / "props"), *LIMITS])
     assert code == 1, err
