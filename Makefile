@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export HYPOTHESIS_PROFILE ?= $(if $(CI),ci,dev)
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test test-slow lint report bench bench-check bench-check-quick bench-baseline clean
+.PHONY: help setup test test-slow lint report bench bench-check bench-check-quick bench-baseline bench-record clean
 
 help: ## List the targets
 	@grep -hE '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-15s\033[0m %s\n", $$1, $$2}'
@@ -30,7 +30,7 @@ lint: setup ## Lint with ruff
 	$(BIN)/ruff check reference_impl scabench tests
 
 report: setup ## Run the default suite and write reports/latest/
-	$(BIN)/scabench run --out reports --name latest --resume $(if $(wildcard .benchmarks/check.json),--benchmarks .benchmarks/check.json)
+	$(BIN)/scabench run --out reports --name latest --resume $(if $(wildcard .benchmarks/check.json),--benchmarks .benchmarks/check.json) $(if $(wildcard tests/benchmarks/history.jsonl),--history tests/benchmarks/history.jsonl)
 
 bench: setup ## Run the pytest-benchmark benchmarks and write JSON to .benchmarks/
 	$(BIN)/python -m pytest -q tests/benchmarks --benchmark-enable --benchmark-json=.benchmarks/latest.json
@@ -44,6 +44,9 @@ bench-check-quick: setup ## The quick check CI runs after the tests (smaller bat
 bench-baseline: setup ## Refresh tests/benchmarks/baseline.json (full and quick ratios) on purpose
 	$(BIN)/python -m scabench.perf.benchcheck baseline --json .benchmarks/check.json
 	$(BIN)/python -m scabench.perf.benchcheck baseline --quick
+
+bench-record: setup ## Append the newest benchmark run (.benchmarks/check.json, else latest.json) to tests/benchmarks/history.jsonl
+	$(BIN)/python -m scabench.perf.history record --json $(firstword $(wildcard .benchmarks/check.json .benchmarks/latest.json) .benchmarks/check.json)
 
 clean: ## Remove caches (keeps .venv)
 	rm -rf .pytest_cache .hypothesis .ruff_cache .benchmarks

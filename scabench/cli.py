@@ -398,6 +398,9 @@ def _add_run(sub):
     p.add_argument("--benchmarks", metavar="JSON", default=None,
                    help="a pytest-benchmark JSON (`make bench-check` writes .benchmarks/check.json) whose kernel/coal "
                    "ratios the report's performance-targets section shows")
+    p.add_argument("--history", metavar="JSONL", default=None,
+                   help="a performance history (`make bench-record` appends to tests/benchmarks/history.jsonl) whose "
+                   "kernel/coal ratios across commits the report plots")
     _add_offline(p)
     p.set_defaults(func=_cmd_run)
 
@@ -427,7 +430,7 @@ def _cmd_run(args) -> int:
                 shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
         # the folder is vetted and holds only the lock: run_suite continues it (nothing to continue when fresh)
         out = run_suite(args.out, args.name, quick=args.quick, seed=args.seed, resume=True, force=False,
-                        workers=args.workers, progress=not args.no_progress, benchmarks=args.benchmarks,
+                        workers=args.workers, progress=not args.no_progress, benchmarks=args.benchmarks, history=args.history,
                         argv=_command(args.out, args.name, args.quick, args.seed, args.resume, args.force,
                                       args.workers))
     print(f"wrote {out / 'report.md'} and {out / 'report.html'}")

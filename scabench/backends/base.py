@@ -368,6 +368,9 @@ class BackendBase:
 
     name: str = ""
     version: str = ""
+    #: One line saying what the backend computes, for the report's legend; empty: the legend derives it
+    #: from :attr:`info` and the class docstring.
+    method: str = ""
 
     @property
     def info(self) -> dict | None:

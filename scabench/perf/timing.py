@@ -1,4 +1,4 @@
-"""The report's performance table: the batch kernels and coal's per-call distance, timed in one process."""
+"""The report's performance table: the batch kernels and the peers' per-call distances, timed in one process."""
 
 from __future__ import annotations
 
@@ -7,15 +7,29 @@ import time
 import numpy as np
 import pandas as pd
 
-import reference_impl as ri
-from scabench.backends import BackendUnavailable, get_backend
-from scabench.geometry import body_sized_batch
-from scabench.verify.strategies import SIZE_MAX
-
-__all__ = ["PERF_REPEATS", "perf_unit"]
+__all__ = ["PERF_REPEATS", "PER_CALL_SAMPLE", "per_call_peers", "perf_columns", "perf_unit"]
 
 #: Timings of the performance summary: the best of this many runs (a shared machine's noise only adds).
 PERF_REPEATS = 5
+#: Pairs per pair type timed one call at a time through each peer's adapter.
+PER_CALL_SAMPLE = 200
+
+
+def per_call_peers() -> tuple[str, ...]:
+    """The built-in peers timed per call: every registered library backend on its own primitives.
+
+    Tessellated backends (their time depends on the level) and the two backends of this package
+    (timed as batch kernels) are left out; a backend added to the registry is timed without an edit here.
+    """
+    from scabench.backends.registry import BUILTIN
+
+    return tuple(name for name, entry in BUILTIN.items() if not entry.tessellated and entry.library != "reference_impl")
+
+
+def perf_columns() -> tuple[str, ...]:
+    """The measured columns of :func:`perf_unit`'s table (times in ns, and a ratio of times)."""
+    return ("kernel_ns_per_pair", "paper_ns_per_pair", "coal_ns_per_pair", "coal_over_kernel",
+            *(f"{name}_ns_per_call" for name in per_call_peers()))
 
 
 def _best_seconds(run, repeats: int = PERF_REPEATS) -> float:
@@ -28,19 +42,52 @@ def _best_seconds(run, repeats: int = PERF_REPEATS) -> float:
     return best
 
 
-def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
-    """Per-pair time of the batch kernels and of coal's per-call distance, in one process (best of
-    ``PERF_REPEATS`` runs each).
+def _per_call_ns(backend, sample) -> float:
+    """Best-of-``PERF_REPEATS`` nanoseconds per ``backend.distance`` call over ``sample`` (pairs of shapes)."""
+    backend.distance(*sample[0])
 
-    Returns one row per pair type: ``kernel_ns_per_pair``, ``paper_ns_per_pair`` (where defined),
-    ``coal_ns_per_pair`` (coal primitives; None where coal has no primitive or is not installed) and
-    their ratio.
+    def run():
+        for A, B in sample:
+            backend.distance(A, B)
+
+    return _best_seconds(run) / len(sample) * 1e9
+
+
+def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
+    """Per-pair time of the batch kernels and of the peers' per-call distances, in one process.
+
+    Parameters
+    ----------
+    pairs : int
+        Batch size of the kernels (a tenth of it for pair types with an ellipsoidal body, whose
+        kernels search).
+    seed : int
+        Seed of the random body-sized pairs.
+
+    Returns
+    -------
+    DataFrame
+        One row per pair type: ``kernel_ns_per_pair`` (the exact batch kernel), ``paper_ns_per_pair``
+        (where the paper defines the pair), ``coal_ns_per_pair`` (raw ``coal.distance`` per call on coal
+        primitives, geometry built beforehand) and ``coal_over_kernel``; and ``<peer>_ns_per_call`` for
+        each of :func:`per_call_peers`: one ``distance`` call through the peer's adapter (its input checks
+        and output validation included) on the first :data:`PER_CALL_SAMPLE` pairs. Empty (None) where
+        a peer does not support the pair type or is not installed. Every time is the best of
+        :data:`PERF_REPEATS` runs, in ns.
     """
+    import reference_impl as ri
+    from scabench.backends import BackendUnavailable, get_backend
+    from scabench.geometry import body_sized_batch
+    from scabench.verify.strategies import SIZE_MAX
+
     rng = np.random.default_rng(seed)
-    try:
-        coal = get_backend("coal")
-    except BackendUnavailable:  # the kernels are still timed; coal's columns stay empty
-        coal = None
+    peers = {}
+    for name in per_call_peers():
+        try:
+            peers[name] = get_backend(name)
+        except BackendUnavailable:  # the kernels are still timed; this peer's column stays empty
+            peers[name] = None
+    coal = peers.get("coal")
     rows = []
     for kind_a, kind_b in ri.PAIR_KINDS:
         n = pairs // 10 if "ellipsoid" in kind_a or "elliptical" in kind_a else pairs
@@ -52,13 +99,18 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
         if ri.paper.supports(kind_a, kind_b):
             ri.paper.signed_distance(A[:2], B[:2])
             paper = _best_seconds(lambda: ri.paper.signed_distance(A, B)) / n * 1e9  # noqa: B023
-        peer = None
+        raw = None
         if coal is not None and coal.supports(kind_a, kind_b):
             from scabench.backends.coal_backend import time_raw_distance
 
             sample = [(A[i], B[i]) for i in range(min(1000, n))]
-            peer = min(time_raw_distance(sample) for _ in range(PERF_REPEATS)) * 1e9
-        rows.append({"pair": f"{kind_a}-{kind_b}", "pairs": n, "kernel_ns_per_pair": kernel,
-                     "paper_ns_per_pair": paper, "coal_ns_per_pair": peer,
-                     "coal_over_kernel": None if peer is None else peer / kernel})
+            raw = min(time_raw_distance(sample) for _ in range(PERF_REPEATS)) * 1e9
+        row = {"pair": f"{kind_a}-{kind_b}", "pairs": n, "kernel_ns_per_pair": kernel,
+               "paper_ns_per_pair": paper, "coal_ns_per_pair": raw,
+               "coal_over_kernel": None if raw is None else raw / kernel}
+        sample = [(A[i], B[i]) for i in range(min(PER_CALL_SAMPLE, n))]
+        for name, peer in peers.items():
+            supported = peer is not None and peer.supports(kind_a, kind_b)
+            row[f"{name}_ns_per_call"] = _per_call_ns(peer, sample) if supported else None
+        rows.append(row)
     return pd.DataFrame(rows)

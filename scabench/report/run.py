@@ -19,6 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from scabench.atomic import atomic_write_csv, atomic_write_json
+from scabench.perf.timing import perf_columns
 
 __all__ = ["run_suite", "MANIFEST_KEYS", "TABLES", "TIMING_COLUMNS", "REPORT_MARKERS"]
 
@@ -38,7 +39,7 @@ TIMING_COLUMNS = {
     "hunt.csv": ("elapsed_s",),
     "dance_metrics.csv": ("runtime_s",),
     "retarget_continuity.csv": (),
-    "performance.csv": ("kernel_ns_per_pair", "paper_ns_per_pair", "coal_ns_per_pair", "coal_over_kernel"),
+    "performance.csv": perf_columns(),
 }
 #: A folder holding any of these is a report (possibly an unfinished one) that ``force`` may replace.
 REPORT_MARKERS = ("manifest.json", "report.md", "units")
@@ -194,7 +195,8 @@ def _write_tables(out: Path, tables: dict) -> tuple:
 
 def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: bool = False, seed: int = 0,
               resume: bool = False, force: bool = False, workers: int | None = None, progress: bool = True,
-              argv: list | None = None, benchmarks: str | Path | None = None) -> Path:
+              argv: list | None = None, benchmarks: str | Path | None = None,
+              history: str | Path | None = None) -> Path:
     """Run the suite and write the report folder ``out_root/name``; returns its path.
 
     Parameters
@@ -220,6 +222,10 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     benchmarks : path, optional
         A pytest-benchmark JSON (``make bench-check`` writes ``.benchmarks/check.json``) whose kernel/coal
         ratios the report's performance-targets section shows; without it the section says how to measure.
+    history : path, optional
+        A performance history (:mod:`scabench.perf.history`; ``make report`` passes
+        ``tests/benchmarks/history.jsonl``) whose ratios to coal across commits the report plots; without it
+        the section says how to record one.
 
     Returns
     -------
@@ -228,7 +234,8 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     Raises
     ------
     ValueError
-        If ``name`` is not a plain folder name; if the report folder exists and neither ``resume`` nor
+        If ``benchmarks`` or ``history`` is not a file or the history has a malformed line; if ``name`` is not
+        a plain folder name; if the report folder exists and neither ``resume`` nor
         ``force`` is given; if ``force`` would delete a non-empty folder that is not a report.
     """
     from scabench.motion.data import clip_path
@@ -241,6 +248,12 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
         raise ValueError(f"--workers {workers}: expected a positive number of processes")
     if benchmarks is not None and not Path(benchmarks).is_file():
         raise ValueError(f"--benchmarks {benchmarks}: no such file")
+    if history is not None:
+        from scabench.perf.history import read_history
+
+        if not Path(history).is_file():
+            raise ValueError(f"--history {history}: no such file")
+        read_history(history)  # a corrupt line is a usage error before the run, not after it
     out = _prepare_folder(Path(out_root) / name, resume=resume, force=force)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     sources = _sources()
@@ -280,6 +293,7 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     from scabench.report.render import render_report
 
     render_report(out, manifest, accuracy, summary, tables["hunt"], dance, tables["perf"], clips, continuity,
-                  benchmarks=None if benchmarks is None else Path(benchmarks))
+                  benchmarks=None if benchmarks is None else Path(benchmarks),
+                  history=None if history is None else Path(history))
     atomic_write_json(out / "manifest.json", manifest)
     return out
