@@ -1,7 +1,8 @@
 """Figures for the report: the humanoid's collision volumes, distance and joint-angle traces,
-accuracy and timing summaries.
+accuracy, error against tessellation resolution, performance and its history.
 
-Every function returns PNG bytes (matplotlib, Agg backend, no display). Geometry comes only from
+Every function returns a :class:`Rendered`: the PNG bytes, with the same figure as SVG in its ``svg``
+attribute (matplotlib, Agg backend, no display). Geometry comes only from
 :func:`scabench.motion.humanoid.volumes.volume_poses`; this module only draws outlines of the volumes it is
 given. Empty inputs give a panel saying "no data" rather than an error.
 
@@ -30,13 +31,42 @@ __all__ = [
     "joint_angles_figure",
     "theta_sweep_figure",
     "error_distribution_figure",
-    "time_per_query_figure",
+    "error_vs_resolution_figure",
+    "performance_figure",
+    "history_figure",
+    "Rendered",
+    "FORMATS",
     "to_data_uri",
     "color_for",
 ]
 
 DPI = 110
 FIGSIZE = (8, 4.5)
+#: The file formats of every figure (the value of a :class:`Rendered` is the first).
+FORMATS = ("png", "svg")
+
+
+class Rendered(bytes):
+    """A figure as PNG bytes, with the same figure as SVG text in :attr:`svg`.
+
+    Attributes
+    ----------
+    svg : bytes
+        The SVG rendering (no timestamp, so the same figure gives the same bytes).
+    """
+
+    def __new__(cls, png: bytes, svg: bytes):
+        obj = super().__new__(cls, png)
+        obj.svg = svg
+        return obj
+
+    def as_format(self, fmt: str) -> bytes:
+        """The bytes of the figure in ``fmt`` (one of :data:`FORMATS`)."""
+        if fmt == "png":
+            return bytes(self)
+        if fmt == "svg":
+            return self.svg
+        raise ValueError(f"fmt: expected one of {FORMATS}, got {fmt!r}")
 
 _PALETTE = list(plt.get_cmap("tab20").colors)
 _FIXED = {
@@ -98,10 +128,14 @@ def _new_figure(figsize=FIGSIZE) -> Figure:
     return Figure(figsize=figsize, dpi=DPI)
 
 
-def _png(fig: Figure) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
-    return buf.getvalue()
+def _png(fig: Figure) -> Rendered:
+    out = {}
+    for fmt in FORMATS:
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=DPI, bbox_inches="tight",
+                    metadata={"Date": None} if fmt == "svg" else None)
+        out[fmt] = buf.getvalue()
+    return Rendered(out["png"], out["svg"])
 
 
 def _no_data(ax, text="no data"):
@@ -410,102 +444,286 @@ def theta_sweep_figure(rows) -> bytes:
     return _png(fig)
 
 
-# ----------------------------------------------------------------------------- accuracy / timing
+# ----------------------------------------------------------------------------- accuracy
 
-def _grid(n):
-    cols = min(5, max(1, n))
+#: Absolute errors (m) at or below this are drawn on the reference's zero line and counted as exact
+#: (a few units in the last place of a metre-scale double).
+EXACT_M = 1e-12
+
+
+def _grid(n, max_cols=5):
+    cols = min(max_cols, max(1, n))
     rows = int(np.ceil(n / cols))
     return rows, cols
 
 
-def error_distribution_figure(rows) -> bytes:
-    """log10(|error| + 1e-17) per backend, one panel per pair type (status == "ok" rows only)."""
-    title = "Distance error vs exact reference"
+def _base(name: str) -> str:
+    return str(name).split("@")[0]
+
+
+def _backend_order(name: str):
+    order = list(_FIXED)
+    base = _base(name)
+    return (order.index(base) if base in order else len(order), name)
+
+
+def error_distribution_figure(rows, reference: str = "reference") -> Rendered:
+    """|error| (mm) against the exact reference per backend, one panel per pair type.
+
+    The reference is the zero line at the bottom of each panel (a symmetric-log axis, linear below
+    1e-9 mm); answers within :data:`EXACT_M` of it sit on that line as crosses and are counted as exact
+    in the tick label. Only answered cases (``status == "ok"``) are drawn; the reference's own rows are
+    left out.
+
+    Parameters
+    ----------
+    rows : DataFrame
+        ``accuracy.csv`` rows: ``pair``, ``backend``, ``status``, ``abs_error`` (m).
+    reference : str
+        The backend the errors are measured against.
+    """
+    title = "Distance error against the exact reference"
     need = {"pair", "backend", "status", "abs_error"}
     if rows is None or len(rows) == 0 or not need.issubset(rows.columns):
         return _empty_figure(title)
-    ok = rows[rows["status"] == "ok"]
+    ok = rows[(rows["status"] == "ok") & (rows["backend"].astype(str) != reference)]
     ok = ok[np.isfinite(ok["abs_error"].astype(float))]
     if ok.empty:
         return _empty_figure(title)
     pairs = sorted(ok["pair"].astype(str).unique())
-    backends = list(dict.fromkeys(sorted(ok["backend"].astype(str).unique(), key=_backend_order)))
+    backends = sorted(ok["backend"].astype(str).unique(), key=_backend_order)
     nr, nc = _grid(len(pairs))
-    fig = _new_figure(figsize=(max(FIGSIZE[0], 2.2 * nc), max(FIGSIZE[1], 2.6 * nr)))
-    axes = fig.subplots(nr, nc, sharey=True, squeeze=False)
+    fig = _new_figure(figsize=(2.5 * nc + 1.0, 3.1 * nr + 1.6))
+    axes = fig.subplots(nr, nc, sharey=True, sharex=True, squeeze=False)
     rng = np.random.default_rng(0)
+    linthresh = 1e-9  # mm
     for k, ax in enumerate(axes.flat):
         if k >= len(pairs):
             ax.set_visible(False)
             continue
         pair = pairs[k]
         g = ok[ok["pair"].astype(str) == pair]
-        vals, pos, cols = [], [], []
+        ax.axhline(0.0, color="k", lw=1.2, zorder=1)
         for i, be in enumerate(backends):
-            v = np.log10(g.loc[g["backend"].astype(str) == be, "abs_error"].astype(float).to_numpy() + 1e-17)
-            if v.size:
-                vals.append(v)
-                pos.append(i)
-                cols.append(color_for(be))
-        if vals:
-            bp = ax.boxplot(vals, positions=pos, widths=0.6, showfliers=False, patch_artist=True)
-            for patch, c in zip(bp["boxes"], cols, strict=True):
-                patch.set_facecolor(matplotlib.colors.to_rgba(c, 0.25))
-                patch.set_edgecolor(c)
-            for med in bp["medians"]:
-                med.set_color("k")
-            for v, p, c in zip(vals, pos, cols, strict=True):
-                jitter = rng.uniform(-0.18, 0.18, v.size)
-                ax.scatter(p + jitter, v, s=8, color=c, alpha=0.6, lw=0, zorder=3)
-        else:
-            _no_data(ax)
-        ax.set_xticks(range(len(backends)))
-        ax.set_xticklabels(backends, rotation=60, ha="right", fontsize=7)
-        ax.set_xlim(-0.6, len(backends) - 0.4)
-        ax.set_title(pair, fontsize=9)
+            err = 1e3 * g.loc[g["backend"].astype(str) == be, "abs_error"].astype(float).to_numpy()
+            if not err.size:
+                continue
+            c = color_for(_base(be))
+            exact = err <= 1e3 * EXACT_M
+            jitter = rng.uniform(-0.25, 0.25, err.size)
+            ax.scatter(i + jitter[~exact], err[~exact], s=6, color=c, alpha=0.55, lw=0, zorder=3)
+            if exact.any():
+                ax.scatter(i + jitter[exact], np.zeros(exact.sum()), s=14, marker="x", color=c, lw=0.8, zorder=3)
+            ax.plot([i - 0.35, i + 0.35], [err.max()] * 2, color=c, lw=1.5, zorder=4)
+        ax.set_yscale("symlog", linthresh=linthresh, linscale=0.3)
+        ax.set_title(pair.replace("elliptical_capsule", "ell. capsule"), fontsize=8.5, pad=3)
         ax.grid(axis="y", alpha=0.3)
-        ax.tick_params(axis="y", labelsize=8)
+        ax.tick_params(axis="y", labelsize=7)
+    for ax in axes[-1]:
+        if ax.get_visible():
+            ax.set_xticks(range(len(backends)))
+            ax.set_xticklabels(backends, rotation=90, fontsize=6.5)
+    for k in range(len(pairs), nr * nc):  # a hidden panel's column: label the visible one above it
+        r, c = divmod(k, nc)
+        if r > 0:
+            axes[r - 1, c].tick_params(axis="x", labelbottom=True)
+            axes[r - 1, c].set_xticks(range(len(backends)))
+            axes[r - 1, c].set_xticklabels(backends, rotation=90, fontsize=6.5)
+    ax0 = axes[0, 0]
+    ax0.set_xlim(-0.6, len(backends) - 0.4)
     for r in range(nr):
-        axes[r, 0].set_ylabel("log10 |error| [m]", fontsize=8)
-    fig.suptitle(title)
+        axes[r, 0].set_ylabel("|error| [mm]", fontsize=8)
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([0], [0], color="k", lw=1.2, label="reference (error 0)"),
+               Line2D([0], [0], marker="x", ls="", color="0.3", label=f"exact (|error| <= {EXACT_M:g} m)"),
+               Line2D([0], [0], marker="o", ls="", ms=3, color="0.3", label="one case"),
+               Line2D([0], [0], color="0.3", lw=1.5, label="worst case")]
+    fig.legend(handles=handles, loc="upper center", ncol=4, fontsize=8, frameon=False, bbox_to_anchor=(0.5, 1.0))
+    fig.suptitle(title, y=1.04)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     return _png(fig)
 
 
-def _backend_order(name: str):
-    order = list(_FIXED)
-    return (order.index(name) if name in order else len(order), name)
+def _pair_vertices(pair: str, level: str) -> float:
+    """Mean vertices per shape of a pair type's two tessellations at ``level``."""
+    from scabench.report.legend import level_vertices
+
+    closed, swept = level_vertices(level)
+    kinds = str(pair).split("-")
+    return float(np.mean([swept if "capsule" in k else closed for k in kinds]))
 
 
-def time_per_query_figure(rows) -> bytes:
-    """Median time per query (microseconds, log scale) per backend, grouped bars per pair type."""
-    title = "Median time per query"
-    need = {"pair", "backend", "time_s"}
-    if rows is None or len(rows) == 0 or not need.issubset(rows.columns):
+def error_vs_resolution_figure(rows) -> Rendered:
+    """Worst and median |error| (mm) against the vertices of the tessellation (log-log), per library,
+    one panel for the BVH meshes and one for the convex hulls, with the tessellations' Hausdorff bound.
+
+    Parameters
+    ----------
+    rows : DataFrame
+        ``accuracy.csv`` rows with ``backend``, ``pair``, ``status``, ``abs_error`` (m), ``tessellation``
+        (the level, empty for exact primitives), ``hausdorff_a``, ``hausdorff_b`` (m). A backend whose
+        name (before ``@``) holds ``hull`` is a hull, any other tessellated backend a mesh.
+
+    Notes
+    -----
+    The bound ``|sd(P_A, P_B) - sd(K_A, K_B)| <= H_A + H_B`` holds case by case; drawn are its median
+    and its 99th percentile over the cases of a level (a few very large special cases have a bound of
+    metres). The x position of a level is the median over its cases of the pair's mean vertices per shape.
+    """
+    title = "Error against tessellation resolution"
+    need = {"backend", "pair", "status", "abs_error", "tessellation", "hausdorff_a", "hausdorff_b"}
+    if rows is None or not len(rows) or not need.issubset(rows.columns):
         return _empty_figure(title)
-    d = rows[["pair", "backend", "time_s"]].copy()
-    if "status" in rows.columns:
-        d = d[rows["status"] == "ok"]
-    d["time_s"] = d["time_s"].astype(float)
-    d = d[np.isfinite(d["time_s"]) & (d["time_s"] > 0)]
-    if d.empty:
+    t = rows[rows["tessellation"].notna() & (rows["tessellation"].astype(str) != "")].copy()
+    if t.empty:
+        return _empty_figure(title, "no tessellated backend in this run")
+    t["library"] = t["backend"].astype(str).map(_base)
+    t["level"] = t["tessellation"].astype(str)
+    t["vertices"] = [_pair_vertices(p, lv) for p, lv in zip(t["pair"], t["level"], strict=True)]
+    t["bound_mm"] = 1e3 * (t["hausdorff_a"].astype(float) + t["hausdorff_b"].astype(float))
+    t["err_mm"] = 1e3 * t["abs_error"].astype(float)
+    kinds = (("mesh", "BVH triangle mesh"), ("hull", "convex hull (GJK/EPA)"))
+    fig = _new_figure(figsize=(10.5, 4.6))
+    axes = fig.subplots(1, 2, sharey=True, squeeze=False)[0]
+    for ax, (kind, label) in zip(axes, kinds, strict=True):
+        sub = t[t["library"].str.contains("hull") == (kind == "hull")]
+        if sub.empty:
+            _no_data(ax, f"no {kind} backend in this run")
+            ax.set_title(label, fontsize=10)
+            continue
+        levels = sub.groupby("level")["vertices"].median().sort_values()
+        bounds = sub.groupby("level")["bound_mm"]
+        ax.plot(levels.to_numpy(), bounds.quantile(0.99).reindex(levels.index).to_numpy(), color="0.45", lw=2.5,
+                alpha=0.5, label="Hausdorff bound, 99th pct")
+        ax.plot(levels.to_numpy(), bounds.median().reindex(levels.index).to_numpy(), color="0.45", lw=2.5, ls=":",
+                alpha=0.7, label="Hausdorff bound, median")
+        for lv, x in levels.items():
+            ax.annotate(lv, (x, 1.0), xycoords=("data", "axes fraction"), xytext=(0, -12),
+                        textcoords="offset points", ha="center", fontsize=7, color="0.35")
+        for lib, g in sub.groupby("library", sort=True):
+            ans = g[g["status"] == "ok"]
+            if ans.empty:
+                continue
+            x = ans.groupby("level")["vertices"].median()
+            worst = ans.groupby("level")["err_mm"].max().reindex(x.index)
+            med = ans.groupby("level")["err_mm"].median().reindex(x.index)
+            order = np.argsort(x.to_numpy())
+            c = color_for(lib)
+            ax.plot(x.to_numpy()[order], worst.to_numpy()[order], marker="o", color=c, lw=1.5, label=f"{lib}, worst")
+            ax.plot(x.to_numpy()[order], med.to_numpy()[order], marker="s", ms=4, color=c, lw=1.2, ls="--",
+                    label=f"{lib}, median")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("vertices per shape (mean over the pair)")
+        ax.set_title(label, fontsize=10, pad=14)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7, loc="lower left")
+    axes[0].set_ylabel("|error| against the exact reference [mm]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _png(fig)
+
+
+#: Performance series: column of the performance table -> legend label (per-call peers are added
+#: from the table's ``<peer>_ns_per_call`` columns).
+PERF_SERIES = {"kernel_ns_per_pair": "exact batch kernel (per pair)",
+               "paper_ns_per_pair": "paper variant, batch (per pair)",
+               "coal_ns_per_pair": "coal, raw call"}
+
+
+def performance_figure(perf) -> Rendered:
+    """ns per pair (log scale) per pair type: the batch kernels, the paper variant, coal's raw call and
+    each peer's call through its adapter.
+
+    Parameters
+    ----------
+    perf : DataFrame
+        ``performance.csv``: ``pair`` and the ns columns of :func:`scabench.perf.timing.perf_unit`.
+    """
+    title = "Time per pair, same run"
+    if perf is None or not len(perf) or "pair" not in perf.columns:
         return _empty_figure(title)
-    d["pair"] = d["pair"].astype(str)
-    d["backend"] = d["backend"].astype(str)
-    med = d.groupby(["pair", "backend"])["time_s"].median() * 1e6
-    pairs = sorted(d["pair"].unique())
-    backends = sorted(d["backend"].unique(), key=_backend_order)
-    fig = _new_figure(figsize=(max(FIGSIZE[0], 0.9 * len(pairs) + 2), FIGSIZE[1]))
+    series = {c: lab for c, lab in PERF_SERIES.items() if c in perf.columns}
+    for c in perf.columns:
+        if c.endswith("_ns_per_call"):
+            series[c] = f"{c[: -len('_ns_per_call')]}, through the adapter (per call)"
+    pairs = perf["pair"].astype(str).tolist()
+    fig = _new_figure(figsize=(10.5, 4.8))
     ax = fig.add_subplot(1, 1, 1)
-    width = 0.8 / max(1, len(backends))
     x = np.arange(len(pairs))
-    for i, be in enumerate(backends):
-        h = np.array([med.get((p, be), np.nan) for p in pairs])
-        ax.bar(x - 0.4 + (i + 0.5) * width, h, width=width, color=color_for(be), label=be)
+    width = 0.8 / max(1, len(series))
+    markers = "o^sDvP*Xh<>"
+    for i, (col, label) in enumerate(series.items()):
+        y = pd_to_float(perf[col])
+        if not np.isfinite(y).any():
+            continue
+        key = {"kernel_ns_per_pair": "reference", "paper_ns_per_pair": "paper", "coal_ns_per_pair": "coal"}.get(
+            col, col[: -len("_ns_per_call")] if col.endswith("_ns_per_call") else col)
+        c = color_for(key)
+        filled = not col.endswith("_ns_per_call")
+        ax.scatter(x - 0.4 + (i + 0.5) * width, y, marker=markers[i % len(markers)], s=36,
+                   facecolor=c if filled else "none", edgecolor=c, lw=1.2, label=label, zorder=3)
     ax.set_yscale("log")
     ax.set_xticks(x)
-    ax.set_xticklabels(pairs, rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("median time per query [µs]")
+    ax.set_xticklabels([p.replace("elliptical_capsule", "ell.capsule") for p in pairs], rotation=30, ha="right",
+                       fontsize=8)
+    ax.set_ylabel("time per pair [ns]")
     ax.grid(axis="y", alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=1 if len(backends) <= 12 else 2, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    for k in range(1, len(pairs)):
+        ax.axvline(k - 0.5, color="0.9", lw=0.8, zorder=0)
+    ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax.set_title(title)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def pd_to_float(column) -> np.ndarray:
+    """A table column as a float array, empty cells (None, "") as NaN."""
+    import pandas as pd
+
+    return pd.to_numeric(column, errors="coerce").to_numpy(dtype=float)
+
+
+def history_figure(history, max_benchmarks: int = 20) -> Rendered:
+    """Each benchmark's ratio to coal (log scale) across the recorded commits, one panel per suite.
+
+    Parameters
+    ----------
+    history : DataFrame
+        :func:`scabench.perf.history.history_table`: ``order``, ``commit``, ``suite``, ``benchmark``,
+        ``ratio``.
+    max_benchmarks : int
+        At most this many benchmarks per panel (the ones with a ratio in the most records).
+    """
+    title = "Kernel time / coal per-call time across recorded commits"
+    if history is None or not len(history) or not {"order", "commit", "suite", "benchmark", "ratio"}.issubset(history.columns):
+        return _empty_figure(title, "no performance history")
+    h = history[np.isfinite(pd_to_float(history["ratio"]))]
+    if h.empty:
+        return _empty_figure(title, "no ratio to coal in the history")
+    suites = [s for s in ("full", "quick") if s in set(h["suite"])] + sorted(set(h["suite"]) - {"full", "quick"})
+    fig = _new_figure(figsize=(11, 3.6 * len(suites) + 0.6))
+    axes = fig.subplots(len(suites), 1, squeeze=False)[:, 0]
+    for ax, suite in zip(axes, suites, strict=True):
+        g = h[h["suite"] == suite]
+        records = g.drop_duplicates("order").sort_values("order")
+        pos = {o: i for i, o in enumerate(records["order"])}
+        keep = g["benchmark"].value_counts().index[:max_benchmarks]
+        for name in sorted(keep):
+            b = g[g["benchmark"] == name].sort_values("order")
+            ax.plot([pos[o] for o in b["order"]], b["ratio"].astype(float), marker="o", ms=3, lw=1.1,
+                    color=color_for(name), label=name)
+        ax.set_yscale("log")
+        ax.set_xticks(range(len(records)))
+        ax.set_xticklabels([f"{c}\n{str(d)[:10]}" for c, d in zip(records["commit"], records["date"], strict=True)],
+                           fontsize=7)
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        ax.set_ylabel("kernel / coal [ratio]", fontsize=8)
+        ax.set_title(f"{suite} benchmark sizes", fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, ncol=1)
+    axes[-1].set_xlabel("recorded commit (oldest left)")
+    fig.suptitle(title)
+    fig.tight_layout()
     return _png(fig)
