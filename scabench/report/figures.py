@@ -132,8 +132,10 @@ def _png(fig: Figure) -> Rendered:
     out = {}
     for fmt in FORMATS:
         buf = io.BytesIO()
-        fig.savefig(buf, format=fmt, dpi=DPI, bbox_inches="tight",
-                    metadata={"Date": None} if fmt == "svg" else None)
+        # a fixed salt for the SVG's element ids (random by default), no date: the same figure, the same bytes
+        with matplotlib.rc_context({"svg.hashsalt": "scabench"}):
+            fig.savefig(buf, format=fmt, dpi=DPI, bbox_inches="tight",
+                        metadata={"Date": None} if fmt == "svg" else None)
         out[fmt] = buf.getvalue()
     return Rendered(out["png"], out["svg"])
 
@@ -462,18 +464,20 @@ def _base(name: str) -> str:
 
 
 def _backend_order(name: str):
+    from scabench.backends.tessellation import LEVEL_ORDER
+
     order = list(_FIXED)
-    base = _base(name)
-    return (order.index(base) if base in order else len(order), name)
+    base, _, level = str(name).partition("@")
+    return (order.index(base) if base in order else len(order), base,
+            LEVEL_ORDER.index(level) if level in LEVEL_ORDER else -1, name)
 
 
 def error_distribution_figure(rows, reference: str = "reference") -> Rendered:
-    """|error| (mm) against the exact reference per backend, one panel per pair type.
+    """|error| (mm, log scale) against the exact reference per backend, one panel per pair type.
 
-    The reference is the zero line at the bottom of each panel (a symmetric-log axis, linear below
-    1e-9 mm); answers within :data:`EXACT_M` of it sit on that line as crosses and are counted as exact
-    in the tick label. Only answered cases (``status == "ok"``) are drawn; the reference's own rows are
-    left out.
+    The reference is the black line at the bottom of each panel: answers within :data:`EXACT_M` of
+    it (exact up to the rounding of a double; a log axis has no zero) sit on that line as crosses.
+    Only answered cases (``status == "ok"``) are drawn; the reference's own rows are left out.
 
     Parameters
     ----------
@@ -496,29 +500,39 @@ def error_distribution_figure(rows, reference: str = "reference") -> Rendered:
     fig = _new_figure(figsize=(2.5 * nc + 1.0, 3.1 * nr + 1.6))
     axes = fig.subplots(nr, nc, sharey=True, sharex=True, squeeze=False)
     rng = np.random.default_rng(0)
-    linthresh = 1e-9  # mm
+    exact_mm = 1e3 * EXACT_M
+    floor = exact_mm / 10  # where the exact answers are drawn, below every inexact one
+    top = max(1e3 * float(ok["abs_error"].astype(float).max()), 10 * exact_mm)
     for k, ax in enumerate(axes.flat):
         if k >= len(pairs):
             ax.set_visible(False)
             continue
         pair = pairs[k]
         g = ok[ok["pair"].astype(str) == pair]
-        ax.axhline(0.0, color="k", lw=1.2, zorder=1)
+        ax.axhline(floor, color="k", lw=1.2, zorder=1)
         for i, be in enumerate(backends):
             err = 1e3 * g.loc[g["backend"].astype(str) == be, "abs_error"].astype(float).to_numpy()
             if not err.size:
                 continue
             c = color_for(_base(be))
-            exact = err <= 1e3 * EXACT_M
+            exact = err <= exact_mm
             jitter = rng.uniform(-0.25, 0.25, err.size)
             ax.scatter(i + jitter[~exact], err[~exact], s=6, color=c, alpha=0.55, lw=0, zorder=3)
             if exact.any():
-                ax.scatter(i + jitter[exact], np.zeros(exact.sum()), s=14, marker="x", color=c, lw=0.8, zorder=3)
-            ax.plot([i - 0.35, i + 0.35], [err.max()] * 2, color=c, lw=1.5, zorder=4)
-        ax.set_yscale("symlog", linthresh=linthresh, linscale=0.3)
+                ax.scatter(i + jitter[exact], np.full(exact.sum(), floor), s=14, marker="x", color=c, lw=0.8,
+                           zorder=3)
+            ax.plot([i - 0.35, i + 0.35], [max(err.max(), floor)] * 2, color=c, lw=1.5, zorder=4)
+        ax.set_yscale("log")
+        ax.set_ylim(floor / 4, top * 4)
         ax.set_title(pair.replace("elliptical_capsule", "ell. capsule"), fontsize=8.5, pad=3)
         ax.grid(axis="y", alpha=0.3)
         ax.tick_params(axis="y", labelsize=7)
+    decades = [10.0 ** e for e in range(int(np.ceil(np.log10(exact_mm))) + 1, int(np.log10(top * 4)) + 1, 2)]
+    axes[0, 0].set_yticks([floor, *decades])
+    axes[0, 0].set_yticklabels(["exact", *[f"1e{int(np.log10(d))}" for d in decades]])
+    axes[0, 0].minorticks_off()
+    for ax in axes.flat:
+        ax.minorticks_off()
     for ax in axes[-1]:
         if ax.get_visible():
             ax.set_xticks(range(len(backends)))
@@ -529,8 +543,7 @@ def error_distribution_figure(rows, reference: str = "reference") -> Rendered:
             axes[r - 1, c].tick_params(axis="x", labelbottom=True)
             axes[r - 1, c].set_xticks(range(len(backends)))
             axes[r - 1, c].set_xticklabels(backends, rotation=90, fontsize=6.5)
-    ax0 = axes[0, 0]
-    ax0.set_xlim(-0.6, len(backends) - 0.4)
+    axes[0, 0].set_xlim(-0.6, len(backends) - 0.4)
     for r in range(nr):
         axes[r, 0].set_ylabel("|error| [mm]", fontsize=8)
     from matplotlib.lines import Line2D
@@ -595,13 +608,14 @@ def error_vs_resolution_figure(rows) -> Rendered:
         levels = sub.groupby("level")["vertices"].median().sort_values()
         bounds = sub.groupby("level")["bound_mm"]
         ax.plot(levels.to_numpy(), bounds.quantile(0.99).reindex(levels.index).to_numpy(), color="0.45", lw=2.5,
-                alpha=0.5, label="Hausdorff bound, 99th pct")
+                alpha=0.5, marker="_", ms=22, mew=2.5, label="Hausdorff bound, 99th pct")
         ax.plot(levels.to_numpy(), bounds.median().reindex(levels.index).to_numpy(), color="0.45", lw=2.5, ls=":",
-                alpha=0.7, label="Hausdorff bound, median")
+                alpha=0.7, marker="_", ms=22, mew=2.5, label="Hausdorff bound, median")
         for lv, x in levels.items():
             ax.annotate(lv, (x, 1.0), xycoords=("data", "axes fraction"), xytext=(0, -12),
                         textcoords="offset points", ha="center", fontsize=7, color="0.35")
-        for lib, g in sub.groupby("library", sort=True):
+        for n_lib, (lib, g) in enumerate(sub.groupby("library", sort=True)):
+            size = max(3.0, 9.0 - 3.0 * n_lib)  # equal values of two libraries stay visible, one inside the other
             ans = g[g["status"] == "ok"]
             if ans.empty:
                 continue
@@ -610,8 +624,9 @@ def error_vs_resolution_figure(rows) -> Rendered:
             med = ans.groupby("level")["err_mm"].median().reindex(x.index)
             order = np.argsort(x.to_numpy())
             c = color_for(lib)
-            ax.plot(x.to_numpy()[order], worst.to_numpy()[order], marker="o", color=c, lw=1.5, label=f"{lib}, worst")
-            ax.plot(x.to_numpy()[order], med.to_numpy()[order], marker="s", ms=4, color=c, lw=1.2, ls="--",
+            ax.plot(x.to_numpy()[order], worst.to_numpy()[order], marker="o", ms=size, color=c, lw=1.5,
+                    label=f"{lib}, worst")
+            ax.plot(x.to_numpy()[order], med.to_numpy()[order], marker="s", ms=size * 0.7, color=c, lw=1.2, ls="--",
                     label=f"{lib}, median")
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -685,45 +700,57 @@ def pd_to_float(column) -> np.ndarray:
     return pd.to_numeric(column, errors="coerce").to_numpy(dtype=float)
 
 
-def history_figure(history, max_benchmarks: int = 20) -> Rendered:
-    """Each benchmark's ratio to coal (log scale) across the recorded commits, one panel per suite.
+def history_figure(history) -> Rendered:
+    """Each benchmark's ratio to coal (log scale) across the recorded commits.
+
+    One panel per benchmark function (the name before ``[``), one colour per parameter (the part in
+    brackets, e.g. the pair type), solid for the full benchmark sizes and dashed for the quick ones.
 
     Parameters
     ----------
     history : DataFrame
-        :func:`scabench.perf.history.history_table`: ``order``, ``commit``, ``suite``, ``benchmark``,
-        ``ratio``.
-    max_benchmarks : int
-        At most this many benchmarks per panel (the ones with a ratio in the most records).
+        :func:`scabench.perf.history.history_table`: ``order``, ``commit``, ``date``, ``suite``,
+        ``benchmark``, ``ratio``.
     """
     title = "Kernel time / coal per-call time across recorded commits"
-    if history is None or not len(history) or not {"order", "commit", "suite", "benchmark", "ratio"}.issubset(history.columns):
+    need = {"order", "commit", "date", "suite", "benchmark", "ratio"}
+    if history is None or not len(history) or not need.issubset(history.columns):
         return _empty_figure(title, "no performance history")
-    h = history[np.isfinite(pd_to_float(history["ratio"]))]
+    h = history[np.isfinite(pd_to_float(history["ratio"]))].copy()
     if h.empty:
         return _empty_figure(title, "no ratio to coal in the history")
-    suites = [s for s in ("full", "quick") if s in set(h["suite"])] + sorted(set(h["suite"]) - {"full", "quick"})
-    fig = _new_figure(figsize=(11, 3.6 * len(suites) + 0.6))
-    axes = fig.subplots(len(suites), 1, squeeze=False)[:, 0]
-    for ax, suite in zip(axes, suites, strict=True):
-        g = h[h["suite"] == suite]
-        records = g.drop_duplicates("order").sort_values("order")
-        pos = {o: i for i, o in enumerate(records["order"])}
-        keep = g["benchmark"].value_counts().index[:max_benchmarks]
-        for name in sorted(keep):
-            b = g[g["benchmark"] == name].sort_values("order")
-            ax.plot([pos[o] for o in b["order"]], b["ratio"].astype(float), marker="o", ms=3, lw=1.1,
-                    color=color_for(name), label=name)
+    h["family"] = h["benchmark"].astype(str).str.split("[").str[0]
+    h["param"] = [b[len(f) + 1:-1] if b != f else f for b, f in zip(h["benchmark"].astype(str), h["family"], strict=True)]
+    commits = list(dict.fromkeys(h.sort_values("order")["commit"]))
+    pos = {c: i for i, c in enumerate(commits)}
+    families = sorted(h["family"].unique())
+    nr, nc = _grid(len(families), max_cols=2)
+    fig = _new_figure(figsize=(12, 3.3 * nr + 0.8))
+    axes = fig.subplots(nr, nc, squeeze=False, sharex=True)
+    styles = {"full": ("-", "o"), "quick": ("--", "^")}
+    for k, ax in enumerate(axes.flat):
+        if k >= len(families):
+            ax.set_visible(False)
+            continue
+        g = h[h["family"] == families[k]]
+        for (param, suite), b in g.groupby(["param", "suite"], sort=True):
+            ls, mk = styles.get(suite, (":", "s"))
+            b = b.sort_values("order")
+            ax.plot([pos[c] for c in b["commit"]], b["ratio"].astype(float), ls=ls, marker=mk, ms=3.5, lw=1.1,
+                    color=color_for(param), label=f"{param} ({suite})")
         ax.set_yscale("log")
-        ax.set_xticks(range(len(records)))
-        ax.set_xticklabels([f"{c}\n{str(d)[:10]}" for c, d in zip(records["commit"], records["date"], strict=True)],
-                           fontsize=7)
-        ax.axhline(1.0, color="k", lw=0.8, ls="--")
-        ax.set_ylabel("kernel / coal [ratio]", fontsize=8)
-        ax.set_title(f"{suite} benchmark sizes", fontsize=9)
+        ax.axhline(1.0, color="k", lw=0.8, ls=":")
+        ax.set_title(families[k], fontsize=9)
+        ax.set_ylabel("kernel / coal", fontsize=8)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, ncol=1)
-    axes[-1].set_xlabel("recorded commit (oldest left)")
-    fig.suptitle(title)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    for ax in axes.flat:
+        ax.set_xticks(range(len(commits)))
+        ax.set_xticklabels(commits, fontsize=6.5, rotation=45, ha="right")
+        ax.tick_params(axis="x", labelbottom=True)
+    first, last = (str(h.loc[h["order"].idxmin(), "date"])[:10], str(h.loc[h["order"].idxmax(), "date"])[:10])
+    fig.suptitle(f"{title}, {first} to {last} (below 1: faster than coal; solid: full sizes, dashed: quick sizes)",
+                 fontsize=10)
     fig.tight_layout()
     return _png(fig)

@@ -32,3 +32,18 @@ def test_claims_follow_the_metrics_and_give_the_theta_range():
     joined = claims.loc["avoid+join vs avoid"]
     assert joined["holds"] == "no" and joined["holds_for_theta_col_deg"] == "1, 4"
     assert "4 -> 1" in joined["measured"]
+
+
+def test_inline_html_converts_code_and_links_and_escapes():
+    from scabench.report.render import inline_html
+
+    out = inline_html("run `make <x>` then see [the table](#accuracy) & more")
+    assert out == 'run <code>make &lt;x&gt;</code> then see <a href="#accuracy">the table</a> &amp; more'
+    assert "`" not in out
+
+
+def test_fmt_mm():
+    from scabench.report.render import fmt_mm
+
+    assert fmt_mm(0.0) == "0" and fmt_mm(1e-12) == "<= 1e-09" and fmt_mm(0.0821) == "0.0821"
+    assert fmt_mm(float("nan")) == "" and fmt_mm("not supported") == "not supported"
