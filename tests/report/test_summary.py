@@ -7,8 +7,15 @@ import pandas as pd
 import pytest
 
 from scabench.report.legend import backend_legend
-from scabench.report.summary import (accuracy_table, claims_overview, independent_agreement, peer_matrix, short_pair,
-                                     speed_ratios, speed_sentence)
+from scabench.report.summary import (
+    accuracy_table,
+    claims_overview,
+    independent_agreement,
+    peer_matrix,
+    short_pair,
+    speed_ratios,
+    speed_sentence,
+)
 from scabench.verify.accuracy import summarize
 
 REFERENCE = Path(__file__).resolve().parents[2] / "reports" / "reference"
