@@ -1,6 +1,5 @@
 """The rendered report: Summary first, a Backends legend, a TOC, no backticks outside <code>, both formats."""
 
-import json
 import re
 
 import numpy as np
@@ -97,4 +96,3 @@ def test_summary_numbers_come_from_the_tables(rendered):
     t = accuracy_table(accuracy)
     worst = t.set_index(["backend", "pair"]).loc[("fcl", "sphere-sphere"), "worst_error_mm"]
     assert f"{worst:.3g}" in md.split("## Summary", 1)[1].split("\n## ", 1)[0]
-    assert json.loads(json.dumps({"ok": True}))
