@@ -324,18 +324,18 @@ def posture_pair_figure(model, q_without, q_with, title: str = "") -> bytes:
 # ----------------------------------------------------------------------------- time series
 
 def distance_over_time_figure(t, series: dict, threshold: float = 0.0, band=None, title: str = "") -> bytes:
-    """Minimum distance (cm) over time, one line per label (paper Fig. 3).
+    """Minimum distance (mm) over time, one line per label (paper Fig. 3).
 
     Parameters
     ----------
     t : array, shape (T,)
         Time [s].
     series : dict label -> array (T,)
-        Minimum distance in cm.
+        Minimum distance in mm.
     threshold : float
-        Drawn as a dashed horizontal line (cm), 0 = contact.
+        Drawn as a dashed horizontal line (mm), 0 = contact.
     band : float or (lo, hi), optional
-        Shaded joining band in cm, e.g. ``2.0`` for d_t = 2 cm (shades 0..2).
+        Shaded joining band in mm, e.g. ``20.0`` for d_t = 2 cm (shades 0..20).
     """
     fig = _new_figure()
     ax = fig.add_subplot(1, 1, 1)
@@ -355,10 +355,10 @@ def distance_over_time_figure(t, series: dict, threshold: float = 0.0, band=None
         return _png(fig)
     if band is not None:
         lo, hi = (0.0, float(band)) if np.isscalar(band) else (float(band[0]), float(band[1]))
-        ax.axhspan(lo, hi, color="0.85", alpha=0.6, zorder=0, label=f"joining band ({lo:g}–{hi:g} cm)")
+        ax.axhspan(lo, hi, color="0.85", alpha=0.6, zorder=0, label=f"joining band ({lo:g}–{hi:g} mm)")
     ax.axhline(float(threshold), color="k", ls="--", lw=1.0)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("minimum distance [cm]")
+    ax.set_ylabel("minimum distance [mm]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     if title:

@@ -47,7 +47,7 @@ def test_humanoid_figures(model):
 def test_time_series_figures():
     t = np.linspace(0, 2, 50)
     series = {"no avoidance": 3 * np.sin(t), "avoid": 1 + np.sin(t) ** 2, "iterate+smooth_join": 2 + 0 * t}
-    assert figures.distance_over_time_figure(t, series, band=2.0, title="Fig. 3").startswith(PNG)
+    assert figures.distance_over_time_figure(t, series, band=20.0, title="Fig. 3").startswith(PNG)
     names = ["left_shoulder_abduction", "left_elbow"]
     angles = {"avoid": np.c_[10 * t, 20 * t], "avoid+join": np.c_[5 * t, 15 * t]}
     assert figures.joint_angles_figure(t, angles, names, title="Fig. 5").startswith(PNG)
