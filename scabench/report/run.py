@@ -8,7 +8,6 @@ Same seed and same versions give byte-identical tables apart from the timing col
 from __future__ import annotations
 
 import hashlib
-import os
 import platform
 import shutil
 import subprocess
@@ -21,8 +20,10 @@ import pandas as pd
 
 from scabench.atomic import TEMP_SUFFIX, atomic_write_csv, atomic_write_json
 from scabench.motion.data import clip_path, load_clip_registry
+from scabench.perf.timing import perf_columns
 from scabench.report.plan import SuiteOptions, plan_units
 from scabench.report.render import render_report
+from scabench.runs.machine import describe_machine
 from scabench.runs.units import run_units
 from scabench.runs.warm_up import warm_up_kernels
 from scabench.verify.accuracy import summarize
@@ -46,7 +47,7 @@ TIMING_COLUMNS = {
     "hunt.csv": ("elapsed_s",),
     "dance_metrics.csv": ("runtime_s",),
     "retarget_continuity.csv": (),
-    "performance.csv": ("kernel_ns_per_pair", "paper_ns_per_pair", "coal_ns_per_pair", "coal_over_kernel"),
+    "performance.csv": perf_columns(),
 }
 #: A folder holding any of these is a report (possibly an unfinished one) that ``force`` may replace.
 REPORT_MARKERS = ("manifest.json", "report.md", "units")
@@ -83,18 +84,6 @@ def _versions() -> dict:
         except metadata.PackageNotFoundError:
             out[dist] = None
     return out
-
-
-def _machine() -> dict:
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform()}
 
 
 def _sha256(path: Path) -> str:
@@ -195,7 +184,8 @@ def _write_tables(out: Path, tables: dict) -> tuple:
 
 def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: bool = False, seed: int = 0,
               resume: bool = False, force: bool = False, workers: int | None = None, progress: bool = True,
-              argv: list | None = None, benchmarks: str | Path | None = None) -> Path:
+              argv: list | None = None, benchmarks: str | Path | None = None,
+              history: str | Path | None = None) -> Path:
     """Run the suite and write the report folder ``out_root/name``; returns its path.
 
     Parameters
@@ -221,6 +211,10 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     benchmarks : path, optional
         A pytest-benchmark JSON (``make bench-check`` writes ``.benchmarks/check.json``) whose kernel/coal
         ratios the report's performance-targets section shows; without it the section says how to measure.
+    history : path, optional
+        A performance history (:mod:`scabench.perf.history`; ``make report`` passes
+        ``tests/benchmarks/history.jsonl``) whose ratios to coal across commits the report plots; without it
+        the section says how to record one.
 
     Returns
     -------
@@ -229,7 +223,8 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     Raises
     ------
     ValueError
-        If ``name`` is not a plain folder name; if the report folder exists and neither ``resume`` nor
+        If ``benchmarks`` or ``history`` is not a file or the history has a malformed line; if ``name`` is not
+        a plain folder name; if the report folder exists and neither ``resume`` nor
         ``force`` is given; if ``force`` would delete a non-empty folder that is not a report.
     """
 
@@ -238,6 +233,12 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
         raise ValueError(f"--workers {workers}: expected a positive number of processes")
     if benchmarks is not None and not Path(benchmarks).is_file():
         raise ValueError(f"--benchmarks {benchmarks}: no such file")
+    if history is not None:
+        from scabench.perf.history import read_history
+
+        if not Path(history).is_file():
+            raise ValueError(f"--history {history}: no such file")
+        read_history(history)  # a corrupt line is a usage error before the run, not after it
     out = _prepare_folder(Path(out_root) / name, resume=resume, force=force)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     sources = _sources()
@@ -256,7 +257,7 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     accuracy, summary, dance, continuity = _write_tables(out, tables)
     manifest = {
         "versions": _versions(),
-        "machine": _machine(),
+        "machine": describe_machine(),
         "git": _git(),
         "sources": sources,
         "seed": seed,
@@ -274,8 +275,8 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
     sources["changed_during_run"] = _sources()["sha256"] != sources["sha256"]
     if sources["changed_during_run"]:
         _warn("the Python sources changed during the run; its units may mix two versions of the code")
-
     render_report(out, manifest, accuracy, summary, tables["hunt"], dance, tables["perf"], clips, continuity,
-                  benchmarks=None if benchmarks is None else Path(benchmarks))
+                  benchmarks=None if benchmarks is None else Path(benchmarks),
+                  history=None if history is None else Path(history))
     atomic_write_json(out / "manifest.json", manifest)
     return out
