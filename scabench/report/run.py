@@ -227,7 +227,6 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
         a plain folder name; if the report folder exists and neither ``resume`` nor
         ``force`` is given; if ``force`` would delete a non-empty folder that is not a report.
     """
-
     _check_name(name)
     if workers is not None and workers < 1:
         raise ValueError(f"--workers {workers}: expected a positive number of processes")
