@@ -380,6 +380,22 @@ class BackendBase:
         """None if the pair is supported, else the reason it is not."""
         return None
 
+    def time_library_call(self, pairs, repeats: int = 1) -> float | None:
+        """Seconds per call of the library's own distance query on ``pairs`` (best of ``repeats`` passes),
+        or None if not offered.
+
+        The library objects are built before timing, so the figure is the library's per-call cost
+        from Python, without this adapter's conversion and checks (what :meth:`distance` adds).
+
+        Parameters
+        ----------
+        pairs : list of (Shape, Shape)
+            Single shapes of a pair type the backend supports.
+        repeats : int
+            Timed passes over the prepared pairs; the fastest counts (a shared machine's noise only adds).
+        """
+        return None
+
     def supports(self, kind_a: str, kind_b: str) -> bool:
         """Whether the backend models the pair of shape kinds ``(kind_a, kind_b)``."""
         return self._unsupported_reason(check_kind(kind_a), check_kind(kind_b)) is None

@@ -160,6 +160,9 @@ class CoalPrimitiveBackend(_CoalBase):
             return NO_ELLIPTICAL_CAPSULE
         return None
 
+    def time_library_call(self, pairs, repeats: int = 1) -> float:
+        return time_raw_distance(pairs, repeats)
+
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         ga, fa = _primitive(A)
         gb, fb = _primitive(B)
@@ -249,8 +252,9 @@ class CoalMeshBackend(_CoalBase):
 
 
 def time_raw_distance(pairs, repeats: int = 1) -> float:
-    """Seconds per raw ``coal.distance`` call on ``pairs`` of primitives (the peer figure of the
-    performance summary: geometry and transforms built beforehand, a fresh result per call).
+    """Seconds per raw ``coal.distance`` call on ``pairs`` of primitives, best of ``repeats`` passes (the
+    peer figure of the performance summary: geometry and transforms built beforehand, a fresh result
+    per call).
 
     Parameters
     ----------
@@ -265,8 +269,10 @@ def time_raw_distance(pairs, repeats: int = 1) -> float:
         gb, fb = _primitive(B)
         prepared.append((ga, _transform(fa), gb, _transform(fb)))
     request = coal.DistanceRequest()
-    t0 = time.perf_counter()
+    best = float("inf")
     for _ in range(repeats):
+        t0 = time.perf_counter()
         for ga, ta, gb, tb in prepared:
             coal.distance(ga, ta, gb, tb, request, coal.DistanceResult())
-    return (time.perf_counter() - t0) / (repeats * max(len(prepared), 1))
+        best = min(best, time.perf_counter() - t0)
+    return best / max(len(prepared), 1)

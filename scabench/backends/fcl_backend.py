@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 from dataclasses import dataclass
 
 import fcl  # noqa: E402  (the registry imports this module only when python-fcl is installed)
@@ -87,6 +88,14 @@ def _primitive(shape: Shape, zero_length_as_sphere: bool) -> tuple[object, Frame
     raise ValueError(f"no FCL primitive for {shape.kind}")  # guarded by _unsupported_reason
 
 
+def _concentric_spheres(g1, f1: Frame, g2, f2: Frame) -> bool:
+    """Two spheres so nearly concentric that FCL's signed query (GJK/EPA) would not terminate."""
+    if not (isinstance(g1, fcl.Sphere) and isinstance(g2, fcl.Sphere)):
+        return False
+    gap = float(np.linalg.norm(np.asarray(f2.translation) - np.asarray(f1.translation)))
+    return gap < SETTINGS.concentric_sphere_ratio * (g1.radius + g2.radius)
+
+
 def _query(g1, f1: Frame, g2, f2: Frame, signed: bool):
     """One FCL distance query with a fresh request and result (never reuse a DistanceResult)."""
     o1 = fcl.CollisionObject(g1, _transform(f1))
@@ -131,15 +140,30 @@ class FCLPrimitiveBackend(BackendBase):
             return NO_ELLIPTICAL_CAPSULE
         return None
 
+    def time_library_call(self, pairs, repeats: int = 1) -> float:
+        prepared = []
+        for A, B in pairs:
+            (g1, f1), (g2, f2) = (_primitive(S, zero_length_as_sphere=self.signed) for S in (A, B))
+            if self.signed and _concentric_spheres(g1, f1, g2, f2):
+                continue  # a query the adapter never makes: it would not return
+            prepared.append((fcl.CollisionObject(g1, _transform(f1)), fcl.CollisionObject(g2, _transform(f2))))
+        request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=self.signed)
+        best = float("inf")
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for o1, o2 in prepared:
+                fcl.distance(o1, o2, request, fcl.DistanceResult())
+            best = min(best, time.perf_counter() - t0)
+        return best / max(len(prepared), 1)
+
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         ga, fa = _primitive(A, zero_length_as_sphere=self.signed)
         gb, fb = _primitive(B, zero_length_as_sphere=self.signed)
-        if self.signed and isinstance(ga, fcl.Sphere) and isinstance(gb, fcl.Sphere):
+        if self.signed and _concentric_spheres(ga, fa, gb, fb):
             gap = float(np.linalg.norm(np.asarray(fb.translation) - np.asarray(fa.translation)))
-            if gap < SETTINGS.concentric_sphere_ratio * (ga.radius + gb.radius):
-                return NoSignedDistance(
-                    f"FCL's signed sphere-sphere query (GJK/EPA) does not terminate for nearly concentric "
-                    f"spheres (centres {gap:.3g} m apart); not called", "solver_failure", None, self.name)
+            return NoSignedDistance(
+                f"FCL's signed sphere-sphere query (GJK/EPA) does not terminate for nearly concentric "
+                f"spheres (centres {gap:.3g} m apart); not called", "solver_failure", None, self.name)
         d, result, _, _ = _query(ga, fa, gb, fb, self.signed)
         if not self.signed and d < 0 and not (isinstance(ga, fcl.Capsule) and isinstance(gb, fcl.Capsule)):
             return NoSignedDistance(

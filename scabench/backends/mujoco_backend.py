@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 from dataclasses import dataclass
 
 import mujoco  # noqa: E402  (the registry imports this module only when mujoco is installed)
@@ -130,12 +131,19 @@ def _check_options(options: dict) -> dict:
     return out
 
 
+def _distmax(A: Shape, B: Shape) -> float:
+    """The query range: beyond the bounding balls' gap, so that no answer is cut off."""
+    ca, ra = bounding_sphere(A)
+    cb, rb = bounding_sphere(B)
+    return SETTINGS.distmax_factor * (float(np.linalg.norm(cb - ca)) + ra + rb) + SETTINGS.distmax_margin
+
+
 class _MujocoBase(BackendBase):
     def __init__(self, options: dict):
         self.options = _check_options(options)
         self.version = library_version()
 
-    def _run(self, A: Shape, B: Shape, model, data, fa: Frame, fb: Frame) -> Outcome:
+    def _pose(self, model, data, fa: Frame, fb: Frame) -> None:
         # models are shared between backends: set every option, this adapter's or MuJoCo's default
         defaults = mujoco.MjOption()
         for key in MODEL_OPTIONS:
@@ -144,9 +152,10 @@ class _MujocoBase(BackendBase):
             data.mocap_pos[i] = f.translation
             data.mocap_quat[i] = _quat(f.rotation)
         mujoco.mj_kinematics(model, data)
-        ca, ra = bounding_sphere(A)
-        cb, rb = bounding_sphere(B)
-        distmax = SETTINGS.distmax_factor * (float(np.linalg.norm(cb - ca)) + ra + rb) + SETTINGS.distmax_margin
+
+    def _run(self, A: Shape, B: Shape, model, data, fa: Frame, fb: Frame) -> Outcome:
+        self._pose(model, data, fa, fb)
+        distmax = _distmax(A, B)
         fromto = np.zeros(6)
         d = float(mujoco.mj_geomDistance(model, data, 0, 1, distmax, fromto))
         if d >= distmax:
@@ -181,7 +190,24 @@ class MujocoPrimitiveBackend(_MujocoBase):
             return NO_ELLIPTICAL_CAPSULE
         return None
 
-    def _distance(self, A: Shape, B: Shape) -> Outcome:
+    def time_library_call(self, pairs, repeats: int = 1) -> float:
+        # one shared model per pair type: each pair is sized and posed before its timed call
+        fromto = np.zeros(6)
+        best = float("inf")
+        for _ in range(repeats):
+            total = 0.0
+            for A, B in pairs:
+                model, data, fa, fb = self._sized(A, B)
+                self._pose(model, data, fa, fb)
+                distmax = _distmax(A, B)
+                t0 = time.perf_counter()
+                mujoco.mj_geomDistance(model, data, 0, 1, distmax, fromto)
+                total += time.perf_counter() - t0
+            best = min(best, total)
+        return best / max(len(pairs), 1)
+
+    def _sized(self, A: Shape, B: Shape):
+        """The shared two-geom model of the pair's kinds, with A's and B's sizes; and their frames."""
         fa, fb = local_frame(A), local_frame(B)
         ka, kb = _geom_kind(A, fa), _geom_kind(B, fb)
         model, data = _primitive_model(ka, kb)
@@ -190,6 +216,10 @@ class MujocoPrimitiveBackend(_MujocoBase):
             model.geom_size[i] = size
             model.geom_aabb[i] = np.concatenate([np.zeros(3), half])
             model.geom_rbound[i] = float(f.semi_axes.max() + f.half_length)
+        return model, data, fa, fb
+
+    def _distance(self, A: Shape, B: Shape) -> Outcome:
+        model, data, fa, fb = self._sized(A, B)
         return self._run(A, B, model, data, fa, fb)
 
 

@@ -7,6 +7,11 @@ import time
 import numpy as np
 import pandas as pd
 
+import reference_impl as ri
+from scabench.backends import BackendUnavailable, get_backend
+from scabench.geometry import body_sized_batch
+from scabench.verify.strategies import SIZE_MAX
+
 __all__ = ["PERF_REPEATS", "PER_CALL_SAMPLE", "per_call_peers", "perf_columns", "perf_unit"]
 
 #: Timings of the performance summary: the best of this many runs (a shared machine's noise only adds).
@@ -18,12 +23,14 @@ PER_CALL_SAMPLE = 200
 def per_call_peers() -> tuple[str, ...]:
     """The built-in peers timed per call: every registered library backend on its own primitives.
 
-    Tessellated backends (their time depends on the level) and the two backends of this package
-    (timed as batch kernels) are left out; a backend added to the registry is timed without an edit here.
+    Tessellated backends (their time depends on the level), the two backends of this package (timed as
+    batch kernels) and coal (its own column, ``coal_ns_per_pair``, on more pairs) are left out; a backend
+    added to the registry is timed without an edit here.
     """
     from scabench.backends.registry import BUILTIN
 
-    return tuple(name for name, entry in BUILTIN.items() if not entry.tessellated and entry.library != "reference_impl")
+    return tuple(name for name, entry in BUILTIN.items()
+                 if not entry.tessellated and entry.library != "reference_impl" and name != "coal")
 
 
 def perf_columns() -> tuple[str, ...]:
@@ -42,15 +49,15 @@ def _best_seconds(run, repeats: int = PERF_REPEATS) -> float:
     return best
 
 
-def _per_call_ns(backend, sample) -> float:
-    """Best-of-``PERF_REPEATS`` nanoseconds per ``backend.distance`` call over ``sample`` (pairs of shapes)."""
-    backend.distance(*sample[0])
+def _per_call_ns(backend, sample) -> float | None:
+    """Best-of-``PERF_REPEATS`` nanoseconds per call of the library's own query over ``sample``.
 
-    def run():
-        for A, B in sample:
-            backend.distance(A, B)
-
-    return _best_seconds(run) / len(sample) * 1e9
+    None where the adapter offers no library timer (:meth:`~scabench.backends.base.BackendBase.time_library_call`):
+    the adapter's own per-call time would measure its conversions, not the library.
+    """
+    if backend.time_library_call(sample[:1]) is None:  # also the warm-up
+        return None
+    return backend.time_library_call(sample, repeats=PERF_REPEATS) * 1e9
 
 
 def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
@@ -75,19 +82,14 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
         a peer does not support the pair type or is not installed. Every time is the best of
         :data:`PERF_REPEATS` runs, in ns.
     """
-    import reference_impl as ri
-    from scabench.backends import BackendUnavailable, get_backend
-    from scabench.geometry import body_sized_batch
-    from scabench.verify.strategies import SIZE_MAX
-
     rng = np.random.default_rng(seed)
     peers = {}
-    for name in per_call_peers():
+    for name in ("coal", *per_call_peers()):
         try:
             peers[name] = get_backend(name)
         except BackendUnavailable:  # the kernels are still timed; this peer's column stays empty
             peers[name] = None
-    coal = peers.get("coal")
+    coal = peers.pop("coal")
     rows = []
     for kind_a, kind_b in ri.PAIR_KINDS:
         n = pairs // 10 if "ellipsoid" in kind_a or "elliptical" in kind_a else pairs
@@ -101,10 +103,8 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
             paper = _best_seconds(lambda: ri.paper.signed_distance(A, B)) / n * 1e9  # noqa: B023
         raw = None
         if coal is not None and coal.supports(kind_a, kind_b):
-            from scabench.backends.coal_backend import time_raw_distance
-
             sample = [(A[i], B[i]) for i in range(min(1000, n))]
-            raw = min(time_raw_distance(sample) for _ in range(PERF_REPEATS)) * 1e9
+            raw = coal.time_library_call(sample, repeats=PERF_REPEATS) * 1e9
         row = {"pair": f"{kind_a}-{kind_b}", "pairs": n, "kernel_ns_per_pair": kernel,
                "paper_ns_per_pair": paper, "coal_ns_per_pair": raw,
                "coal_over_kernel": None if raw is None else raw / kernel}
