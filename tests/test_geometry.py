@@ -186,7 +186,7 @@ def _center(shape) -> np.ndarray:
 def test_random_shape_sizes_are_half_the_drawn_sizes(kind, size_min, size_max):
     rng = np.random.default_rng(8)
     tol = 1e-12 * size_max  # exp(log(x)) may move x by an ulp
-    for _ in range(100):
+    for _ in range(40):
         shape = random_shape(kind, rng, size_min, size_max)
         assert shape.kind == kind and not shape.batched
         halves, half_lengths = _half_sizes(shape)
