@@ -305,7 +305,7 @@ def test_generation_is_deterministic_per_seed(family):
     first = generate_cases(family, 2, 11)
     assert generate_cases(family, 2, 11) == first
     other = generate_cases(family, 2, 12)
-    assert all(x.a != y.a for x, y in zip(first, other))
+    assert all(x.a != y.a for x, y in zip(first, other, strict=True))
     assert family.cases(per_category=2, seed=11)[:len(first)] == first
 
 

@@ -26,8 +26,8 @@ from scabench.verify.watchdog import (
     QueryFailure,
     QueryTimeout,
     RemoteBackend,
-    WatchedBackend,
     Watchdog,
+    WatchedBackend,
     check_call_timeout,
 )
 
