@@ -163,7 +163,7 @@ def shape_from_dict(table: dict, source: str = "<dict>", prefix: str = "") -> ri
     """Build a shape from its TOML/JSON table; errors name ``source`` and the field."""
     fields = Fields(table, source, prefix)
     kind = fields.str("kind", choices=SHAPE_KINDS)
-    allowed = set(_SHAPE_FIELDS[kind]) | {"kind", "quaternion"}
+    allowed = set(_SHAPE_FIELDS[kind]) | {"kind"} | ({"quaternion"} if "rotation" in _SHAPE_FIELDS[kind] else set())
     fields.unknown(allowed)
     kwargs = {}
     for name in _SHAPE_FIELDS[kind]:
@@ -293,7 +293,7 @@ def place_at_distance(a: ri.Shape, b: ri.Shape, target: float, direction, iterat
     Returns the moved shape, or None if the iteration did not converge to 1e-13 m.
     """
     direction = np.asarray(direction, float)
-    direction /= np.linalg.norm(direction)
+    direction = direction / np.linalg.norm(direction)  # a new array: the caller's is left alone
     b = b.translated(-np.asarray(_center(b)) + np.asarray(_center(a)) + direction)
     for _ in range(iterations):
         res = ri.signed_distance(a, b)
@@ -323,7 +323,10 @@ def generate_cases(family: CaseFamily, per_category: int, seed: int) -> list[Cas
         while made < per_category:
             attempts += 1
             if attempts > 20 * per_category + 20:
-                raise RuntimeError(f"{family.name}: could not place {category} pairs")
+                raise ValueError(f"{family.path}: categories: could not place {category} "
+                                 f"{family.pair[0]}-{family.pair[1]} pairs with sizes {family.size_min_m:g} to "
+                                 f"{family.size_max_m:g} m in {attempts - 1} attempts; widen size_min_m / "
+                                 "size_max_m or drop the category")
             a = random_shape(family.pair[0], rng, family.size_min_m, family.size_max_m)
             b = random_shape(family.pair[1], rng, family.size_min_m, family.size_max_m)
             a = a.translated(rng.normal(size=3) * 0.1)

@@ -133,8 +133,6 @@ def test_bad_shape_tables_name_the_source_and_field(table, message):
         shape_from_dict(table, "s.toml", "b")
 
 
-@pytest.mark.xfail(strict=True, reason="shape_from_dict allows `quaternion` for every kind, so on a sphere or a "
-                   "capsule (which have no rotation) it is accepted and silently ignored instead of refused as unknown")
 @pytest.mark.parametrize("table", [
     {"kind": "sphere", "center": [0, 0, 0], "radius": 0.1, "quaternion": [0, 1, 0, 0]},
     {"kind": "capsule", "a": [0, 0, 0], "b": [0, 0, 1], "radius": 0.1, "quaternion": [0, 1, 0, 0]},
@@ -268,8 +266,6 @@ def test_place_at_distance_gives_up_without_iterations():
     np.testing.assert_allclose(moved.center, [0.0, 0.35, 0.0], atol=1e-15)
 
 
-@pytest.mark.xfail(strict=True, reason="place_at_distance normalises a float array `direction` in place "
-                   "(`direction /= norm` on np.asarray of the caller's array), changing the caller's vector")
 def test_place_at_distance_leaves_its_direction_argument_alone():
     direction = np.array([0.0, 3.0, 0.0])
     place_at_distance(ri.Sphere([0, 0, 0], 0.1), ri.Sphere([0, 0, 0], 0.2), 0.05, direction)
@@ -326,9 +322,6 @@ def test_no_cases_asked_for_none_made(family):
     assert generate_cases(family, 0, 1) == []
 
 
-@pytest.mark.xfail(strict=True, reason="a family whose shapes are all thinner than 1 cm cannot have deep pairs: "
-                   "load_family accepts it, and generation raises RuntimeError (not a ValueError naming the file) "
-                   "after every attempt is rejected")
 def test_a_family_too_thin_for_deep_pairs_is_a_clear_error(tmp_path):
     text = FAMILY.format(name="thin", categories='["deep"]').replace("size_min_m = 0.02", "size_min_m = 0.005") \
         .replace("size_max_m = 0.3", "size_max_m = 0.02")
