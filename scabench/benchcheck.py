@@ -256,8 +256,15 @@ def targets_table(path: str | os.PathLike):
 
 
 def latest_results(root: str | os.PathLike | None = None) -> Path | None:
-    """The newest benchmark JSON of ``make bench-check`` / ``make bench`` under ``<root>/.benchmarks``."""
-    base = Path(root) if root is not None else Path(__file__).resolve().parents[1]
+    """The newest benchmark JSON of ``make bench-check`` / ``make bench`` under ``<root>/.benchmarks``.
+
+    ``root`` defaults to the checkout's root; an installed package has no benchmarks (None).
+    """
+    from .resources import checkout_root
+
+    base = Path(root) if root is not None else checkout_root()
+    if base is None:
+        return None
     found = [p for p in (base / ".benchmarks" / "check.json", base / ".benchmarks" / "latest.json") if p.exists()]
     return max(found, key=lambda p: p.stat().st_mtime) if found else None
 

@@ -39,6 +39,7 @@ import numpy as np
 import reference_impl as ri
 from reference_impl.shapes import SHAPE_KINDS
 
+from . import resources
 from ._toml import Fields, content_hash, read_toml
 
 __all__ = [
@@ -62,8 +63,9 @@ MAX_SEED = 2**63 - 1
 MAX_PER_CATEGORY = 100_000
 MAX_SIZE_M = 10.0
 REPO_ROOT = Path(__file__).resolve().parent.parent
-FAMILY_DIR = REPO_ROOT / "cases" / "families"
-FOUND_DIR = REPO_ROOT / "cases" / "found"
+#: The shipped families and regression cases (read only; new counterexamples go to resources.found_dir()).
+FAMILY_DIR = resources.families_dir()
+FOUND_DIR = resources.shipped_found_dir()
 
 _TOUCH = 1e-12
 _SHAPE_FIELDS = {
@@ -269,11 +271,19 @@ def load_family(path: str | Path) -> CaseFamily:
 
 
 def default_family_paths(include_found: bool = True) -> list[Path]:
-    """The embedded families (``cases/families``) and the hunter's regression cases (``cases/found``)."""
-    paths = sorted(FAMILY_DIR.glob("*.toml"))
-    if include_found and FOUND_DIR.is_dir():
-        paths += sorted(FOUND_DIR.glob("*.toml"))
-    return paths
+    """The embedded families (``cases/families``) and the regression cases.
+
+    The regression cases are the shipped ``cases/found`` (if any) and those the hunter and the property
+    runner saved in the user's :func:`scabench.resources.found_dir`; see
+    :func:`scabench.resources.default_family_dirs`. A saved file extends the shipped one of the same name
+    (:func:`scabench.found.save_found_case` starts from it), so it replaces it here.
+    """
+    dirs = resources.default_family_dirs(include_found)
+    paths = sorted(dirs[0].glob("*.toml"))
+    found: dict[str, Path] = {}
+    for d in dirs[1:]:
+        found.update({p.name: p for p in sorted(d.glob("*.toml"))})
+    return paths + list(found.values())
 
 
 def load_families(paths=None) -> list[CaseFamily]:

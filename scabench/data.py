@@ -5,7 +5,8 @@ A shipped clip is looked up, in this order:
 1. ``$SCABENCH_DATA`` if that variable is set (``$SCABENCH_DATA/mocap/<file>`` or
    ``$SCABENCH_DATA/<file>``), otherwise ``../shared/data`` beside the checkout (the repository
    root's sibling folder ``shared/data``);
-2. the user cache ``pooch.os_cache("scabench")``, holding earlier downloads;
+2. the user cache :func:`scabench.resources.download_dir` (``pooch.os_cache("scabench")``, or
+   ``$SCABENCH_CACHE_DIR``), holding earlier downloads;
 3. a download with pooch from the public upstream copy named in ``cases/clips.toml``.
 
 Every copy, local or downloaded, must match the sha256 recorded in ``cases/clips.toml``
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
+from . import resources
 from ._toml import Fields, read_toml
 
 __all__ = [
@@ -50,9 +52,10 @@ CMU_CREDIT = (
     "The database was created with funding from NSF EIA-0196217."
 )
 
+#: The folder whose sibling ``shared/data`` is the local data of a checkout (the repository root there).
 REPO_ROOT = Path(__file__).resolve().parents[1]
-CASES_DIR = REPO_ROOT / "cases"
-CLIPS_REGISTRY = CASES_DIR / "clips.toml"
+CASES_DIR = resources.shipped_root()
+CLIPS_REGISTRY = resources.clips_registry()
 DATA_ENV_VAR = "SCABENCH_DATA"
 
 
@@ -176,10 +179,8 @@ def offline() -> bool:
 
 
 def cache_dir() -> Path:
-    """The user cache for downloaded clips, ``pooch.os_cache("scabench")``."""
-    import pooch
-
-    return Path(pooch.os_cache("scabench"))
+    """The user cache for downloaded clips, :func:`scabench.resources.download_dir`."""
+    return resources.download_dir()
 
 
 _hash_memo: dict[tuple[str, int, int], str] = {}

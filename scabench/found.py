@@ -1,4 +1,8 @@
-"""Regression cases found by the hunter and the property runner, saved under ``cases/found/``.
+"""Regression cases found by the hunter and the property runner.
+
+They are saved in the user's data folder, :func:`scabench.resources.found_dir` (``$SCABENCH_DATA_DIR/found``
+if set), never in the installed package or the source tree; a file of the same name shipped in
+``cases/found/`` is the starting point of the saved one.
 
 Each file is an ordinary case family (``schema_version``, ``name``, ``pair``) with no generator and
 one ``[[special]]`` per counterexample, whose ``found`` table records the backend, its library
@@ -11,9 +15,10 @@ from pathlib import Path
 
 import tomli_w
 
+from . import resources
 from ._toml import read_toml
 from .atomic import atomic_write_text
-from .cases import FOUND_DIR, SCHEMA_VERSION, shape_to_dict
+from .cases import SCHEMA_VERSION, shape_to_dict
 
 __all__ = ["save_found_case"]
 
@@ -33,16 +38,18 @@ def save_found_case(backend: str, version: str, pair: tuple[str, str], label: st
     record : dict
         Numbers to keep with it (error, distances, property, ...), JSON/TOML-serialisable.
     directory : path, optional
-        Default ``cases/found``.
+        Default :func:`scabench.resources.found_dir`.
 
     Returns
     -------
     path : Path
     """
-    directory = Path(directory) if directory is not None else FOUND_DIR
+    directory = Path(directory) if directory is not None else resources.found_dir()
     safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in backend)
     path = directory / f"{safe}__{pair[0]}-{pair[1]}.toml"
-    content = read_toml(path) if path.exists() else {
+    shipped = resources.shipped_found_dir() / path.name
+    start = path if path.exists() else shipped if shipped.is_file() else None
+    content = read_toml(start) if start is not None else {
         "schema_version": SCHEMA_VERSION,
         "name": f"found-{safe}-{pair[0]}-{pair[1]}",
         "pair": list(pair),

@@ -20,11 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import resources
 from .._toml import Fields, content_hash, read_toml
 
 __all__ = ["Parameter", "Joint", "Volume", "Humanoid", "load_humanoid", "DEFAULT_MODEL", "VOLUME_KINDS"]
 
-DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "cases" / "humanoid.toml"
+DEFAULT_MODEL = resources.humanoid_model()
 
 #: Volume kinds, named as :data:`reference_impl.PAIR_KINDS` names them.
 VOLUME_KINDS = ("sphere", "capsule", "ellipsoid", "elliptical_capsule")

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import resources
 from .._toml import Fields, read_toml
 from .bvh import BvhClip, global_transforms
 
@@ -56,7 +57,7 @@ LANDMARKS = (
 
 FRAMES = ("pelvis", "chest")
 
-SHIPPED_MAPS_DIR = Path(__file__).resolve().parents[2] / "cases" / "skeleton_maps"
+SHIPPED_MAPS_DIR = resources.skeleton_maps_dir()
 
 _AXES = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0), "+z": (0, 0, 1), "-z": (0, 0, -1)}
 
