@@ -5,11 +5,20 @@ elliptical capsule), the paper-faithful variant (:mod:`reference_impl.paper`), a
 avoidance law and joining function (:mod:`reference_impl.avoidance`).
 """
 
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
+
 from . import paper
 from .distance import signed_distance
 from .result import DistanceResult
 from .shapes import PAIR_KINDS, Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 from .tolerance import tol
+
+try:
+    #: Version of the ``scabench`` distribution that ships this package (pyproject.toml is the single source).
+    __version__ = _version("scabench")
+except PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "Sphere",
@@ -22,4 +31,5 @@ __all__ = [
     "paper",
     "tol",
     "PAIR_KINDS",
+    "__version__",
 ]

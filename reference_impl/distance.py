@@ -98,6 +98,21 @@ def _round(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return arrays["a"], arrays["b"], arrays["radius"]
 
 
+def kernel_arrays(arrays) -> list[np.ndarray]:
+    """C-contiguous read-only views of kernel inputs (no copy when already C-contiguous).
+
+    numba compiles one specialisation per argument type, and writability is part of an array's type:
+    every caller of a kernel hands it read-only arrays, so each kernel compiles once (the shapes' own
+    arrays are read-only; a packed batch built by the caller usually is not).
+    """
+    views = []
+    for x in arrays:
+        v = np.ascontiguousarray(x).view()
+        v.setflags(write=False)
+        views.append(v)
+    return views
+
+
 def _zeros_readonly(n: int) -> np.ndarray:
     """Half-lengths of ellipsoids: read-only like the shapes' own arrays, so that ellipsoids and
     elliptical capsules reach a kernel with the same numba types (one compilation, not two)."""
@@ -162,8 +177,8 @@ def signed_distance(A: Shape, B: Shape, *, parallel: bool = False) -> DistanceRe
         else:
             kernel(*_elliptic(B), *_round(A), True, dist, pb, pa, normal)
     else:
-        pA = [np.ascontiguousarray(x) for x in pack(A)]
-        pB = [np.ascontiguousarray(x) for x in pack(B)]
+        pA = kernel_arrays(pack(A))
+        pB = kernel_arrays(pack(B))
         kernel = pairs.batch_signed_distance_parallel if par else batch_signed_distance
         kernel(*pA, *pB, dist, pa, pb, normal)
     if batched:
@@ -200,7 +215,7 @@ def signed_distance_packed(packed_a, packed_b):
     pa = np.empty((n, 3))
     pb = np.empty((n, 3))
     normal = np.empty((n, 3))
-    batch_signed_distance(*pA, *pB, dist, pa, pb, normal)
+    batch_signed_distance(*kernel_arrays(pA), *kernel_arrays(pB), dist, pa, pb, normal)
     if not np.isfinite(dist).all():  # a bad row (NaN, inf, ...) shows here: say which one
         check_packed("packed_a", pA)
         check_packed("packed_b", pB)

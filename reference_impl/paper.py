@@ -44,7 +44,7 @@ import numpy as np
 
 from ._kernels.paper_block import paper_ec_capsule_batch
 from ._kernels.paper_kernels import paper_capsule_batch
-from .distance import _broadcast_pair, _elliptic, _round
+from .distance import _broadcast_pair, _elliptic, _round, kernel_arrays
 from .result import DistanceResult
 from .shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 
@@ -83,7 +83,7 @@ def signed_distance(A: Shape, B: Shape) -> DistanceResult:
     pa = np.empty((n, 3))
     pb = np.empty((n, 3))
     normal = np.empty((n, 3))
-    contiguous = lambda arrays: [np.ascontiguousarray(x) for x in arrays]  # noqa: E731
+    contiguous = kernel_arrays
     if isinstance(A, _ROUND) and isinstance(B, _ROUND):
         paper_capsule_batch(*contiguous(_round(A) + _round(B)), dist, pa, pb, normal)
     elif isinstance(A, _ELLIPTIC) and isinstance(B, _ROUND):

@@ -254,6 +254,7 @@ class PairEvaluator:
         """Replace the exact numbers by the paper's where the paper defines the pair."""
         from reference_impl._kernels.paper_block import paper_ec_capsule_batch
         from reference_impl._kernels.paper_kernels import paper_capsule_batch
+        from reference_impl.distance import kernel_arrays
 
         reps = int(np.prod(lead)) if lead else 1
         tile = lambda mask: np.tile(mask, reps)  # noqa: E731
@@ -268,7 +269,8 @@ class PairEvaluator:
             sub = self._paper_round[rows]
             f, g = first[sub], second[sub]
             out = [np.empty(int(round_rows.sum()))] + [np.empty((int(round_rows.sum()), 3)) for _ in range(3)]
-            paper_capsule_batch(pick(a, f), pick(b, f), pick1(radius, f), pick(a, g), pick(b, g), pick1(radius, g), *out)
+            paper_capsule_batch(*kernel_arrays([pick(a, f), pick(b, f), pick1(radius, f), pick(a, g), pick(b, g),
+                                                pick1(radius, g)]), *out)
             d[round_rows], p1[round_rows], p2[round_rows], n12[round_rows] = out
         mixed_rows = tile(self._paper_mixed[rows])
         if mixed_rows.any():
@@ -280,9 +282,9 @@ class PairEvaluator:
             m = int(mixed_rows.sum())
             out = [np.empty(m)] + [np.empty((m, 3)) for _ in range(3)]
             rot = poses.rotation[..., ell, :, :].reshape(-1, 3, 3)
-            paper_ec_capsule_batch(pick(poses.center, ell), np.ascontiguousarray(rot),
-                                   np.ascontiguousarray(np.broadcast_to(poses.semi_axes[ell], lead + (len(ell), 3)).reshape(-1, 3)),
-                                   pick1(poses.half_length, ell), pick(a, rnd), pick(b, rnd), pick1(radius, rnd), *out)
+            paper_ec_capsule_batch(*kernel_arrays([
+                pick(poses.center, ell), rot, np.broadcast_to(poses.semi_axes[ell], lead + (len(ell), 3)).reshape(-1, 3),
+                pick1(poses.half_length, ell), pick(a, rnd), pick(b, rnd), pick1(radius, rnd)]), *out)
             dd, pe, pr, ne = out
             flip_all = tile(flip)
             d[mixed_rows] = dd
