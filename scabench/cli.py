@@ -92,14 +92,16 @@ def _add_accuracy(sub):
         "(accuracy.csv: one row per case x backend) and a summary per pair type x backend x distance "
         "category (accuracy_summary.csv / .json).",
     )
-    p.add_argument("--cases", nargs="+", metavar="TOML", help="case family files (default: cases/families and cases/found)")
+    p.add_argument("--cases", nargs="+", metavar="TOML", help="case family files (default: the shipped families, the "
+                   "shipped regression cases and those saved by hunt / properties in the user data folder)")
     p.add_argument("--backends", nargs="+", metavar="NAME",
                    help="backend names, e.g. coal fcl-hull@fine package.module:factory (default: all built-in peers)")
     p.add_argument("--out", default="reports/accuracy", help="output folder (default: %(default)s)")
     p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=None, help="override the families' generator seeds")
     p.add_argument("--per-category", type=_NON_NEGATIVE_INT, default=None, help="generated pairs per distance category")
     p.add_argument("--quick", action="store_true", help="3 pairs per category and, of the default backends, the "
-                   "medium tessellation only (< 1 min)")
+                   "medium tessellation only (about 3 min on 2 cores with compiled kernels, plus a few minutes "
+                   "to compile them on the first run)")
     _add_call_limits(p)
     _add_execution(p)
     p.set_defaults(func=_cmd_accuracy)
@@ -119,12 +121,16 @@ def _cmd_accuracy(args) -> int:
     from .atomic import atomic_write_csv, atomic_write_json
     from .cases import load_families
     from .units import run_units
+    from .warmup import groups_for
     from .watchdog import check_call_timeout
 
     check_call_timeout(args.call_timeout, "--call-timeout")
     check_call_timeout(args.warm_up_timeout, "--warm-up-timeout")
     _check_writable(Path(args.out))
     families = load_families([Path(p) for p in args.cases] if args.cases else None)
+    if not families:
+        raise ValueError("no case families to evaluate: the shipped cases/families folder is empty or missing "
+                         "(reinstall scabench) and --cases names none")
     backends = list(args.backends or DEFAULT_ACCURACY_BACKENDS)
     if args.quick and not args.backends:  # backends named on the command line are kept
         backends = [b for b in backends if "@" not in b or b.endswith("@medium")]
@@ -135,8 +141,12 @@ def _cmd_accuracy(args) -> int:
     for fam in families:
         units += accuracy_units([fam], backends, fam.per_category if per_category is None else per_category, args.seed,
                                 args.call_timeout, args.warm_up_timeout)
+    if not units:
+        raise ValueError(f"the selection has no cases: {len(families)} famil{'y' if len(families) == 1 else 'ies'} "
+                         "with no special cases and --per-category 0")
     out = Path(args.out)
     failures: list = []
+    _compile(groups_for([f.pair for f in families], paper="paper" in backends), args)
     frames = run_units(units, out, resume=not args.no_resume, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.no_progress, description="accuracy", failures=failures)
     for failure in failures:  # e.g. a built-in library that crashed its worker process
@@ -155,6 +165,13 @@ def _cmd_accuracy(args) -> int:
     print(_format_summary(summary))
     print(f"\nwrote {out / 'accuracy.csv'} ({len(rows)} rows) and {out / 'accuracy_summary.csv'}")
     return 1 if failures else 0
+
+
+def _compile(groups, args) -> None:
+    """Compile the kernels a command needs before its work starts (a progress step on a cold cache)."""
+    from .warmup import compile_kernels
+
+    compile_kernels(groups, progress=not getattr(args, "no_progress", False))
 
 
 def _format_summary(summary) -> str:
@@ -180,19 +197,25 @@ def _add_hunt(sub):
         "hunt",
         help="search for a backend's worst disagreement with the exact reference",
         description="Hypothesis search (targeting |error|, then shrinking) for the pair on which BACKEND "
-        "disagrees most with the exact reference. The minimal counterexample is saved under cases/found/ "
-        "(with the backend, the error and the library version) and replayed by `scabench accuracy`.",
+        "disagrees most with the exact reference. The minimal counterexample is saved in the user data folder "
+        "(found/, with the backend, the error and the library version) and replayed by `scabench accuracy`.",
     )
     p.add_argument("--backend", required=True, help="backend name or package.module:factory")
     p.add_argument("--pair", nargs="+", metavar="KIND-KIND",
                    help="pair types, e.g. capsule-elliptical_capsule (default: every pair the backend supports)")
     p.add_argument("--budget", type=_POSITIVE_INT, default=200, help="examples per pair type (default: %(default)s)")
     p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=0, help="hypothesis seed (default: %(default)s)")
-    p.add_argument("--found-dir", default=None, help="where counterexamples go (default: cases/found)")
+    p.add_argument("--found-dir", default=None, help=f"where counterexamples go (default: {_found_default()})")
     p.add_argument("--no-save", action="store_true", help="do not write counterexamples")
     _add_time_limits(p, per_run="--time-limit", per_run_help="wall-clock budget of each pair type's hunt, search "
                      "and shrink (default: %(default)s s); a hunt stopped by it says so (time_limited)")
     p.set_defaults(func=_cmd_hunt)
+
+
+def _found_default() -> str:
+    from .resources import DATA_DIR_ENV_VAR, found_dir
+
+    return f"{found_dir()}; ${DATA_DIR_ENV_VAR}/found if set"
 
 
 def _add_call_limits(p, what="a backend query"):
@@ -267,7 +290,7 @@ def _add_properties(sub):
             f"hypothesis search (targeting the violation, then shrinking) checks {', '.join(PROPERTIES)}. Prints a "
             "table property x pair type (status; how many checked examples violated the property; the largest "
             "violation and its tolerance; the minimal counterexample) and writes it to OUT/properties.csv and "
-            "properties.json. Each failing property's minimal counterexample is saved under cases/found/, where "
+            "properties.json. Each failing property's minimal counterexample is saved in the user data folder, where "
             "`scabench accuracy` replays it. Exit status 1 if a property fails, errors or hangs."),
         epilog="examples:\n  scabench properties --backend coal --budget 50\n"
         "  scabench properties --backend examples.naive_backend:make_backend --pair capsule-ellipsoid\n\n"
@@ -287,7 +310,7 @@ def _add_properties(sub):
     p.add_argument("--rtol", type=_positive_float, default=None, help="relative tolerance of distances")
     p.add_argument("--witness-rtol", type=_positive_float, default=None, help="relative tolerance of directions")
     p.add_argument("--out", default=None, help="output folder (default: reports/properties/BACKEND)")
-    p.add_argument("--found-dir", default=None, help="where counterexamples go (default: cases/found)")
+    p.add_argument("--found-dir", default=None, help=f"where counterexamples go (default: {_found_default()})")
     p.add_argument("--no-save", action="store_true", help="do not write counterexamples")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_time_limits(p)
@@ -360,9 +383,11 @@ def _cmd_dance(args) -> int:
     from .dance import DanceConfig
     from .dance_run import run_dance
     from .data import resolve_clip
+    from .warmup import groups_for
 
     _check_writable(Path(args.out))
     resolve_clip(args.clip)  # a shipped clip's checksum is verified even when its units are reused
+    _compile(groups_for(dance=True, dance_paper=args.model == "paper"), args)
     metrics = run_dance(args.clip, args.model, args.variants, args.out,
                         DanceConfig(theta_col=float(np.deg2rad(args.theta_col_deg))), skeleton_map=args.skeleton_map)
     for name, row in metrics["variants"].items():
@@ -443,12 +468,51 @@ def _check_writable(folder: Path) -> None:
 
 
 def _cmd_backends(args) -> int:
+    import json
+
     from .backends import available_backends
 
-    for name, status in available_backends().items():
+    statuses = available_backends()
+    if args.json:
+        print(json.dumps({"scabench": _versions()["scabench"],
+                          "backends": [{"name": name, "available": s.available, "version": s.version,
+                                        "reason": s.reason} for name, s in statuses.items()]}, indent=2))
+        return 0
+    for name, status in statuses.items():
         state = status.version if status.available else f"unavailable: {status.reason}"
         print(f"{name:22s} {state}")
     return 0
+
+
+#: Distributions whose versions ``--version`` prints (the kernels', then the harness' and the peers').
+VERSION_DISTRIBUTIONS = ("numpy", "numba", "llvmlite", "pandas", "python-fcl", "coal", "trimesh", "mujoco",
+                         "hypothesis")
+
+
+def _versions() -> dict[str, str]:
+    """Versions of scabench, reference_impl and the key libraries (``"not installed"`` if missing)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from . import __version__
+
+    out = {"scabench": __version__, "reference_impl": __version__,
+           "python": ".".join(map(str, sys.version_info[:3]))}
+    for dist in VERSION_DISTRIBUTIONS:
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+class _VersionAction(argparse.Action):
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="print the versions of scabench, reference_impl and the key libraries, and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print("\n".join(f"{name} {v}" for name, v in _versions().items()))
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -457,6 +521,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Benchmark and verification suite for humanoid self-collision models "
         "(circular and elliptical capsules, Dube & Tapson).",
     )
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     _add_accuracy(sub)
@@ -465,6 +530,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_dance(sub)
     _add_run(sub)
     p = sub.add_parser("backends", help="list the backends and whether their libraries are installed")
+    p.add_argument("--json", action="store_true", help="as JSON: name, available, version, reason of each")
     p.set_defaults(func=_cmd_backends)
     return parser
 
@@ -478,6 +544,9 @@ def _on_sigterm(signum, frame):
     raise _Terminated
 
 
+HYPOTHESIS_ENV_VAR = "HYPOTHESIS_STORAGE_DIRECTORY"
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -486,6 +555,12 @@ def main(argv=None) -> int:
     offline_before = os.environ.get(OFFLINE_ENV_VAR)
     if getattr(args, "offline", False):
         os.environ[OFFLINE_ENV_VAR] = "1"
+    # hypothesis keeps its files (e.g. .hypothesis/constants) in the working folder unless told otherwise
+    hypothesis_before = os.environ.get(HYPOTHESIS_ENV_VAR)
+    if not hypothesis_before:
+        from .resources import hypothesis_dir
+
+        os.environ[HYPOTHESIS_ENV_VAR] = str(hypothesis_dir())
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() \
         else None
     try:
@@ -509,10 +584,11 @@ def main(argv=None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
-        if offline_before is None:
-            os.environ.pop(OFFLINE_ENV_VAR, None)
-        else:
-            os.environ[OFFLINE_ENV_VAR] = offline_before
+        for var, before in ((OFFLINE_ENV_VAR, offline_before), (HYPOTHESIS_ENV_VAR, hypothesis_before)):
+            if before is None:
+                os.environ.pop(var, None)
+            else:
+                os.environ[var] = before
 
 
 if __name__ == "__main__":

@@ -212,7 +212,7 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
         _warn(f"skipped {item['section']} {item['what']}: {item['why']}")
     if not clips:
         _warn("no clip found: the report has no dance section (see its Skipped table)")
-    warm_up_kernels()
+    warm_up_kernels(progress=progress)
     results = {}
     for section in ("accuracy", "hunt", "dance", "continuity", "perf"):
         results[section] = run_units(plan[section], out, resume=True, workers=1 if section == "perf" else workers,

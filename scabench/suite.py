@@ -121,22 +121,16 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def warm_up_kernels() -> None:
+def warm_up_kernels(groups=None, progress: bool = False) -> None:
     """Compile (or load from numba's cache) the batch kernels in this process.
 
     Called before the worker processes are forked, so that they inherit the compiled code instead
     of each compiling it again (on a fresh clone or after a kernel edit, one compilation instead
-    of one per worker).
+    of one per worker). ``groups``: see :func:`scabench.warmup.compile_kernels` (default all).
     """
-    from .strategies import SIZE_MAX
+    from .warmup import compile_kernels
 
-    rng = np.random.default_rng(0)
-    for kind_a, kind_b in ri.PAIR_KINDS:
-        A = _random_batch(kind_a, 2, rng, SIZE_MAX)
-        B = _random_batch(kind_b, 2, rng, SIZE_MAX)
-        ri.signed_distance(A, B)
-        if ri.paper.supports(kind_a, kind_b):
-            ri.paper.signed_distance(A, B)
+    compile_kernels(groups, progress=progress)
 
 
 def _random_batch(kind, n, rng, size_max):
