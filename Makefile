@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export HYPOTHESIS_PROFILE ?= $(if $(CI),ci,dev)
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test test-slow lint report bench bench-check bench-check-quick bench-baseline clean
+.PHONY: help setup test test-slow lint report bench bench-check bench-check-quick bench-baseline package-check clean
 
 help: ## List the targets
 	@grep -hE '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-15s\033[0m %s\n", $$1, $$2}'
@@ -44,6 +44,9 @@ bench-check-quick: setup ## The quick check CI runs after the tests (smaller bat
 bench-baseline: setup ## Refresh tests/benchmarks/baseline.json (full and quick ratios) on purpose
 	$(BIN)/python -m scabench.benchcheck baseline --json .benchmarks/check.json
 	$(BIN)/python -m scabench.benchcheck baseline --quick
+
+package-check: ## Build the wheel, install it into fresh venvs and use it from outside the checkout (as CI does)
+	.ci/run package
 
 clean: ## Remove caches (keeps .venv)
 	rm -rf .pytest_cache .hypothesis .ruff_cache .benchmarks
