@@ -25,7 +25,8 @@ from scabench import resources
 from scabench.cli import main
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-SUBPROCESS_TIMEOUT_S = 600
+#: Generous: a command may compile kernels first (minutes on a loaded 2-core machine).
+SUBPROCESS_TIMEOUT_S = 1200
 #: What ``import reference_impl`` must not import.
 HEAVY_MODULES = ("scabench", "pandas", "trimesh", "fcl", "coal", "mujoco", "matplotlib", "hypothesis")
 
@@ -196,9 +197,11 @@ def test_commands_in_a_checkout_leave_the_source_tree_clean(tmp_path):
     saved = sorted((tmp_path / "data-home" / "scabench" / "found").glob("*.toml"))
     assert [p.name for p in saved] == ["naive-spheres__capsule-ellipsoid.toml"]
     assert (tmp_path / "cache-home" / "scabench" / "hypothesis").is_dir()
-    # a report-like run: the accuracy tables of one family, which replay the saved counterexample
-    acc = subprocess.run(scabench_cmd + ["accuracy", "--backends", "coal", "--per-category", "1", "--workers", "1",
-                                         "--out", str(tmp_path / "accuracy"), "--no-progress"],
+    # a report-like run: the accuracy tables of one family and of the saved counterexample
+    family = REPO_ROOT / "cases" / "families" / "capsule-ellipsoid.toml"  # one kernel group to compile
+    acc = subprocess.run(scabench_cmd + ["accuracy", "--cases", str(family), *map(str, saved), "--backends", "coal",
+                                         "--per-category", "1", "--workers", "1", "--out", str(tmp_path / "accuracy"),
+                                         "--no-progress"],
                          cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT_S)
     assert acc.returncode == 0, acc.stderr
     rows = (tmp_path / "accuracy" / "accuracy.csv").read_text()
