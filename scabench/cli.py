@@ -100,8 +100,8 @@ def _add_accuracy(sub):
     p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=None, help="override the families' generator seeds")
     p.add_argument("--per-category", type=_NON_NEGATIVE_INT, default=None, help="generated pairs per distance category")
     p.add_argument("--quick", action="store_true", help="3 pairs per category and, of the default backends, the "
-                   "medium tessellation only (about 3 min on 2 cores with compiled kernels, plus a few minutes "
-                   "to compile them on the first run)")
+                   "medium tessellation only (a few minutes on 2 cores; the first run also compiles the kernels, "
+                   "shown as a progress step)")
     _add_call_limits(p)
     _add_execution(p)
     p.set_defaults(func=_cmd_accuracy)
