@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export HYPOTHESIS_PROFILE ?= $(if $(CI),ci,dev)
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test test-slow lint report bench bench-check bench-check-quick bench-baseline bench-record clean
+.PHONY: help setup test test-slow lint report bench bench-check bench-check-quick bench-baseline bench-record package-check clean
 
 help: ## List the targets
 	@grep -hE '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-15s\033[0m %s\n", $$1, $$2}'
@@ -47,6 +47,9 @@ bench-baseline: setup ## Refresh tests/benchmarks/baseline.json (full and quick 
 
 bench-record: setup ## Append the newest benchmark run (.benchmarks/check.json, else latest.json) to tests/benchmarks/history.jsonl
 	$(BIN)/python -m scabench.perf.history record --json $(firstword $(wildcard .benchmarks/check.json .benchmarks/latest.json) .benchmarks/check.json)
+
+package-check: ## Build the wheel, install it into fresh venvs and use it from outside the checkout (as CI does)
+	.ci/run package
 
 clean: ## Remove caches (keeps .venv)
 	rm -rf .pytest_cache .hypothesis .ruff_cache .benchmarks

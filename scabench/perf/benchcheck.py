@@ -284,7 +284,7 @@ def _read_baseline(path: Path, section: str) -> dict[str, dict]:
 def _write_baseline(path: Path, section: str, results: dict[str, dict]) -> None:
     data = json.loads(path.read_text()) if path.exists() else {}
     data["about"] = ("Ratios kernel time / coal per-call time (best rounds, same run) per benchmark; "
-                     "written by `make bench-baseline`, checked by `make bench-check` (see scabench/benchcheck.py).")
+                     "written by `make bench-baseline`, checked by `make bench-check` (see scabench/perf/benchcheck.py).")
     data[section] = {name: {k: e[k] for k in ("ratio", "ns_per_pair", "coal_ns")}
                      for name, e in sorted(results.items()) if e["ratio"] is not None}
     atomic_write_json(path, data)

@@ -153,7 +153,6 @@ def _prepare_folder(out: Path, *, resume: bool, force: bool) -> Path:
 
 def _execute(plan: dict, out: Path, *, workers, progress: bool, failures: list) -> dict[str, pd.DataFrame]:
     """Run (or reuse) every unit of the plan, section by section; one table per section."""
-
     results = {}
     for section in ("accuracy", "hunt", "dance", "continuity", "perf"):
         results[section] = run_units(plan[section], out, resume=True, workers=1 if section == "perf" else workers,
@@ -251,7 +250,7 @@ def run_suite(out_root: str | Path = "reports", name: str = "latest", *, quick: 
         _warn(f"skipped {item['section']} {item['what']}: {item['why']}")
     if not clips:
         _warn("no clip found: the report has no dance section (see its Skipped table)")
-    warm_up_kernels()
+    warm_up_kernels(progress=progress)
     tables = _execute(plan, out, workers=workers, progress=progress, failures=failures)
     accuracy, summary, dance, continuity = _write_tables(out, tables)
     manifest = {

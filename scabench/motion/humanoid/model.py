@@ -20,12 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
+from scabench import resources
 from scabench._toml import Fields, content_hash, read_toml
 from scabench.geometry import frame_from_axis
 
 __all__ = ["Parameter", "Joint", "Volume", "Humanoid", "load_humanoid", "DEFAULT_MODEL", "VOLUME_KINDS"]
 
-DEFAULT_MODEL = Path(__file__).resolve().parents[3] / "cases" / "humanoid.toml"
+DEFAULT_MODEL = resources.humanoid_model()
 
 #: Volume kinds, named as :data:`reference_impl.PAIR_KINDS` names them.
 VOLUME_KINDS = ("sphere", "capsule", "ellipsoid", "elliptical_capsule")

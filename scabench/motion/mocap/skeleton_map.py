@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scabench import resources
 from scabench._toml import Fields, read_toml
 from scabench.motion.mocap.bvh import BvhClip, global_transforms
 
@@ -56,7 +57,7 @@ LANDMARKS = (
 
 FRAMES = ("pelvis", "chest")
 
-SHIPPED_MAPS_DIR = Path(__file__).resolve().parents[3] / "cases" / "skeleton_maps"
+SHIPPED_MAPS_DIR = resources.skeleton_maps_dir()
 
 _AXES = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0), "+z": (0, 0, 1), "-z": (0, 0, -1)}
 
