@@ -2,8 +2,10 @@
 
 Names
 -----
-``reference``, ``paper``, ``fcl``, ``fcl-unsigned``, ``coal``, ``mujoco`` and the tessellated
-backends ``fcl-mesh``, ``fcl-hull``, ``coal-mesh``, ``coal-hull``, ``mujoco-hull``, which take a
+``reference``, ``paper``, ``fcl``, ``fcl-unsigned``, ``coal``, ``mujoco``, ``pybullet``, ``drake``,
+``distance3d-gjk``, ``distance3d-gjk-epa``, ``distance3d-gjk-mpr`` and the tessellated backends
+``fcl-mesh``, ``fcl-hull``, ``coal-mesh``, ``coal-hull``, ``mujoco-hull``, ``pybullet-hull``,
+``drake-hull``, ``distance3d-hull``, which take a
 level suffix ``@coarse`` / ``@medium`` / ``@fine`` / ``@xfine`` (default ``@medium``; the
 backend's ``name`` always carries it). ``package.module:factory`` loads a user backend: the
 factory is called with the keyword options and must return an object satisfying
@@ -14,7 +16,8 @@ folder that holds ``mypkg`` without installing it.
 
 A backend whose library is not installed is listed by :func:`available_backends` as unavailable
 with the reason; :func:`get_backend` raises :class:`BackendUnavailable` for it. Adapter modules
-are imported lazily, so importing :mod:`scabench.backends` never imports FCL, coal or MuJoCo.
+are imported lazily, so importing :mod:`scabench.backends` never imports FCL, coal, MuJoCo, pybullet,
+Drake or distance3d.
 """
 
 from __future__ import annotations
@@ -74,6 +77,20 @@ BUILTIN = {
     "mujoco": _Entry("mujoco_backend", "MujocoPrimitiveBackend", (), "mujoco", "pip install 'scabench[mujoco]'"),
     "mujoco-hull": _Entry("mujoco_backend", "MujocoMeshBackend", (), "mujoco", "pip install 'scabench[mujoco]'",
                           True),
+    "pybullet": _Entry("pybullet_backend", "PybulletPrimitiveBackend", (), "pybullet",
+                       "pip install 'scabench[pybullet]'"),
+    "pybullet-hull": _Entry("pybullet_backend", "PybulletHullBackend", (), "pybullet",
+                            "pip install 'scabench[pybullet]'", True),
+    "drake": _Entry("drake_backend", "DrakePrimitiveBackend", (), "pydrake", "pip install 'scabench[drake]'"),
+    "drake-hull": _Entry("drake_backend", "DrakeHullBackend", (), "pydrake", "pip install 'scabench[drake]'", True),
+    "distance3d-gjk": _Entry("distance3d_backend", "Distance3dPrimitiveBackend", (("solver", "gjk"),), "distance3d",
+                             "pip install 'scabench[distance3d]'"),
+    "distance3d-gjk-epa": _Entry("distance3d_backend", "Distance3dPrimitiveBackend", (("solver", "gjk-epa"),),
+                                 "distance3d", "pip install 'scabench[distance3d]'"),
+    "distance3d-gjk-mpr": _Entry("distance3d_backend", "Distance3dPrimitiveBackend", (("solver", "gjk-mpr"),),
+                                 "distance3d", "pip install 'scabench[distance3d]'"),
+    "distance3d-hull": _Entry("distance3d_backend", "Distance3dHullBackend", (("solver", "gjk-epa"),), "distance3d",
+                              "pip install 'scabench[distance3d]'", True),
 }
 
 #: Built-in backend names, in report order.
