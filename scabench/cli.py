@@ -39,6 +39,14 @@ DEFAULT_ACCURACY_BACKENDS = (
     "coal-hull@medium",
     "coal-hull@fine",
     "mujoco",
+    "pybullet",
+    "pybullet-hull@medium",
+    "drake",
+    "drake-hull@medium",
+    "distance3d-gjk",
+    "distance3d-gjk-epa",
+    "distance3d-gjk-mpr",
+    "distance3d-hull@medium",
 )
 
 
@@ -130,6 +138,8 @@ def _cmd_accuracy(args) -> int:
         backends = [b for b in backends if "@" not in b or b.endswith("@medium")]
     per_category = args.per_category if args.per_category is not None else (3 if args.quick else None)
     backends = ["reference"] + [b for b in backends if b != "reference"]
+    if not args.backends:  # a default peer whose library is not installed is skipped and listed
+        backends = _installed(backends)
     _check_backends(backends)
     units = []
     for fam in families:
@@ -163,6 +173,20 @@ def _format_summary(summary) -> str:
         sign_disagreements=("sign_disagreements", "sum"), median_time_us=("median_time_s", "median"))
     table["median_time_us"] *= 1e6
     return table.to_string(float_format=lambda v: f"{v:.3g}")
+
+
+def _installed(names) -> list:
+    """The names whose libraries are installed; the others are listed on stderr."""
+    from .backends import BackendUnavailable, get_backend
+
+    kept = []
+    for name in names:
+        try:
+            get_backend(name)
+            kept.append(name)
+        except BackendUnavailable as exc:
+            print(f"scabench: skipped {name}: {exc.reason}", file=sys.stderr)
+    return kept
 
 
 def _check_backends(names, flag: str = "--backends") -> None:

@@ -62,6 +62,14 @@ _FIXED = {
     "coal-hull": "#8c564b",
     "mujoco": "#9467bd",
     "mujoco-hull": "#c5b0d5",
+    "pybullet": "#d62728",
+    "pybullet-hull": "#ff9896",
+    "drake": "#e377c2",
+    "drake-hull": "#f7b6d2",
+    "distance3d-gjk": "#bcbd22",
+    "distance3d-gjk-epa": "#dbdb8d",
+    "distance3d-gjk-mpr": "#7f7f00",
+    "distance3d-hull": "#c49c94",
 }
 _ASSIGNED: dict[str, object] = {}
 

@@ -71,7 +71,8 @@ def _versions() -> dict:
     from importlib import metadata
 
     out = {"python": platform.python_version()}
-    for dist in ("numpy", "numba", "python-fcl", "coal", "trimesh", "hypothesis", "pandas", "mujoco", "scabench"):
+    for dist in ("numpy", "numba", "python-fcl", "coal", "trimesh", "hypothesis", "pandas", "mujoco", "pybullet", "drake",
+                 "distance3d", "scabench"):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:

@@ -85,7 +85,7 @@ class Unit:
 
 #: Distributions whose versions are part of every unit's fingerprint (the backend libraries among them).
 VERSIONED_DISTRIBUTIONS = ("scabench", "numpy", "numba", "pandas", "hypothesis", "python-fcl", "coal", "trimesh",
-                           "mujoco")
+                           "mujoco", "pybullet", "drake", "distance3d")
 _PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 #: The code and model files every unit depends on (relative to the repository root; folders recursively).
 SOURCE_FILES = ("scabench", "reference_impl", "cases/humanoid.toml", "cases/clips.toml", "cases/skeleton_maps")
