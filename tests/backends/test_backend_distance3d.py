@@ -65,17 +65,26 @@ def test_gjk_alone_has_no_depth_it_is_marked_never_zero():
     assert isinstance(out, NoSignedDistance) and out.code == "unsigned_sentinel" and out.raw_distance == 0.0
 
 
-def test_epa_gives_the_sign_and_depth_of_a_penetrating_pair():
-    """Two spheres 5 cm deep: EPA's depth and normal, witnesses as the colliders' support points."""
+def test_characterisation_epa_on_round_primitives_outgrows_its_polytope():
+    """distance3d 0.9.1's EPA (max_faces=64) does not finish on two penetrating spheres: the
+    assertion is reported as a solver failure, not as a depth."""
     A = ri.Sphere([0, 0, 0], 0.1)
     B = ri.Sphere([0.15, 0.0, 0.0], 0.1)
-    res = get_backend("distance3d-gjk-epa").distance(A, B)
-    if isinstance(res, NoSignedDistance):  # EPA's polytope can outgrow max_faces on round shapes
-        assert res.code == "solver_failure" and "max_faces" in res.reason
-        return
-    assert res.distance == pytest.approx(-0.05, abs=1e-4)
-    assert np.allclose(res.normal, [1, 0, 0], atol=1e-3)
-    assert_convention(res, A, B, atol=1e-3, surface_atol=1e-12)  # support points lie on the spheres
+    out = get_backend("distance3d-gjk-epa").distance(A, B)
+    assert isinstance(out, NoSignedDistance) and out.code == "solver_failure" and "max_faces" in out.reason
+
+
+def test_epa_on_hulls_gives_the_sign_and_the_hulls_depth():
+    """On polytopes EPA terminates: its depth is the hulls' own (coal's Convex as the cross-check)."""
+    pytest.importorskip("coal")
+    A = ri.Sphere([0, 0, 0], 0.1)
+    for B in (ri.Sphere([0.15, 0.0, 0.0], 0.1), ri.Sphere([0.19, 0.01, 0.0], 0.1)):
+        res = get_backend("distance3d-hull@medium").distance(A, B)
+        hull = get_backend("coal-hull@medium").distance(A, B)
+        assert res.distance < 0 and res.distance == pytest.approx(hull.distance, abs=1e-8)
+        # EPA gives no witnesses: the support points along its normal, on the hulls (inside the spheres)
+        assert np.linalg.norm(res.point_a) <= 0.1 + 1e-12
+        assert np.linalg.norm(res.point_b - B.center) <= 0.1 + 1e-12
 
 
 def test_mpr_gives_the_sign_of_a_penetrating_pair_and_at_least_the_depth():
