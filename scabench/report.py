@@ -38,7 +38,8 @@ TIMING_COLUMNS = {
     "hunt.csv": ("elapsed_s",),
     "dance_metrics.csv": ("runtime_s",),
     "retarget_continuity.csv": (),
-    "performance.csv": ("kernel_ns_per_pair", "paper_ns_per_pair", "coal_ns_per_pair", "coal_over_kernel"),
+    "performance.csv": ("kernel_ns_per_pair", "paper_ns_per_pair", "coal_ns_per_pair", "coal_over_kernel",
+                        "pybullet_ns_per_pair", "drake_ns_per_pair", "distance3d_ns_per_pair"),
 }
 #: A folder holding any of these is a report (possibly an unfinished one) that ``force`` may replace.
 REPORT_MARKERS = ("manifest.json", "report.md", "units")

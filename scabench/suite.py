@@ -23,13 +23,16 @@ REPORT_BACKENDS = (
     "reference", "paper", "fcl", "fcl-unsigned", "coal", "mujoco",
     "coal-hull@coarse", "coal-hull@medium", "coal-hull@fine", "coal-mesh@medium",
     "fcl-hull@medium", "fcl-mesh@medium",
+    # the other peers, their hulls at one level only (the level study is coal's and FCL's)
+    "pybullet", "drake", "distance3d-gjk", "distance3d-gjk-epa", "distance3d-gjk-mpr",
+    "pybullet-hull@medium", "drake-hull@medium", "distance3d-hull@medium",
 )
 QUICK_BACKENDS = ("reference", "paper", "fcl", "coal", "coal-hull@medium")
 #: The report's hunts. Observed on 2026-12-12: hunts of coal and mujoco (and FCL beyond capsule pairs)
 #: ran for over 8 minutes without finishing in the report's process pool, most likely a library call
 #: that never returns on a shrunk, degenerate pair (FCL's signed sphere-sphere does that, see its
 #: adapter). Until queries run under a time limit they are run by hand (`scabench hunt`), not here.
-HUNT_BACKENDS = ("fcl", "paper", "coal", "mujoco")
+HUNT_BACKENDS = ("fcl", "paper", "coal", "mujoco", "pybullet", "drake", "distance3d-gjk-epa")
 HUNT_PAIRS = (("capsule", "capsule"), ("capsule", "elliptical_capsule"))
 DANCE_MODELS = ("exact", "paper")
 
@@ -70,6 +73,12 @@ def hunt_unit(backend: str, kind_a: str, kind_b: str, budget: int, seed: int, fo
 
 #: Timings of the performance summary: the best of this many runs (a shared machine's noise only adds).
 PERF_REPEATS = 5
+#: The other peers of the performance summary: (column prefix, backend, adapter module). Each is timed
+#: per call on the first ``PEER_SAMPLE`` pairs (best of ``PEER_REPEATS``), where it has primitives.
+PEER_TIMERS = (("pybullet", "pybullet", "pybullet_backend"), ("drake", "drake", "drake_backend"),
+               ("distance3d", "distance3d-gjk-epa", "distance3d_backend"))
+PEER_SAMPLE = 200
+PEER_REPEATS = 3
 
 
 def _best_seconds(run, repeats: int = PERF_REPEATS) -> float:
@@ -84,12 +93,15 @@ def _best_seconds(run, repeats: int = PERF_REPEATS) -> float:
 
 def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
     """Per-pair time of the batch kernels and of coal's per-call distance, in one process (best of
-    ``PERF_REPEATS`` runs each).
+    ``PERF_REPEATS`` runs each), and the per-call time of the other peers (:data:`PEER_TIMERS`).
 
     Returns one row per pair type: ``kernel_ns_per_pair``, ``paper_ns_per_pair`` (where defined),
     ``coal_ns_per_pair`` (coal primitives; None where coal has no primitive or is not installed) and
-    their ratio.
+    their ratio, then ``pybullet_ns_per_pair``, ``drake_ns_per_pair`` and ``distance3d_ns_per_pair``
+    (None where the library has no primitive for the pair or is not installed).
     """
+    import importlib
+
     from .backends import BackendUnavailable, get_backend
     from .strategies import SIZE_MAX
 
@@ -98,6 +110,12 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
         coal = get_backend("coal")
     except BackendUnavailable:  # the kernels are still timed; coal's columns stay empty
         coal = None
+    peers = []
+    for column, name, module in PEER_TIMERS:
+        try:
+            peers.append((column, get_backend(name), importlib.import_module(f".backends.{module}", __package__)))
+        except BackendUnavailable:  # not installed: its column stays empty
+            peers.append((column, None, None))
     rows = []
     for kind_a, kind_b in ri.PAIR_KINDS:
         n = pairs // 10 if "ellipsoid" in kind_a or "elliptical" in kind_a else pairs
@@ -115,9 +133,16 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
 
             sample = [(A[i], B[i]) for i in range(min(1000, n))]
             peer = min(time_raw_distance(sample) for _ in range(PERF_REPEATS)) * 1e9
-        rows.append({"pair": f"{kind_a}-{kind_b}", "pairs": n, "kernel_ns_per_pair": kernel,
-                     "paper_ns_per_pair": paper, "coal_ns_per_pair": peer,
-                     "coal_over_kernel": None if peer is None else peer / kernel})
+        row = {"pair": f"{kind_a}-{kind_b}", "pairs": n, "kernel_ns_per_pair": kernel,
+               "paper_ns_per_pair": paper, "coal_ns_per_pair": peer,
+               "coal_over_kernel": None if peer is None else peer / kernel}
+        for column, backend, module in peers:
+            other = None
+            if backend is not None and backend.supports(kind_a, kind_b):
+                sample = [(A[i], B[i]) for i in range(min(PEER_SAMPLE, n))]
+                other = min(module.time_raw_distance(sample) for _ in range(PEER_REPEATS)) * 1e9
+            row[f"{column}_ns_per_pair"] = other
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
