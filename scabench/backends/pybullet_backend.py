@@ -24,8 +24,8 @@ contactDistance * normal``. Quaternions are ``(x, y, z, w)``.
   part of what is measured (recorded in ``info``). Sphere and capsule primitives carry their whole
   radius as margin, so the margin is exact for them.
 
-Collision shapes and bodies are created once per size and level (LRU, removed from the client
-when evicted). The client belongs to the process that connected it: a forked worker connects
+Collision shapes and bodies are created once per size and level and cached (the client's world
+is reset when the cache is full). The client belongs to the process that connected it: a forked worker connects
 its own.
 """
 
@@ -84,7 +84,7 @@ class PybulletSettings:
         ``distance = query_factor * (|c_A - c_B| + R_A + R_B) + query_margin`` (metres), the
         ``getClosestPoints`` range: beyond any possible distance of the pair.
     cache_size : int
-        Bodies kept per client (LRU); an evicted body and its collision shape are removed.
+        Bodies kept per client; when full, the client's world is reset and the cache starts afresh.
     """
 
     query_factor: float = 2.0
@@ -142,13 +142,14 @@ class _Client:
         if k in self.bodies:
             self.bodies.move_to_end(k)
             return self.bodies[k][0]
+        if len(self.bodies) >= SETTINGS.cache_size:
+            # removeBody / removeCollisionShape of single bodies fail in pybullet 3.2.7 once shapes are
+            # shared ("Remove body failed", "Don't remove collision shape: it is used"): start afresh
+            pybullet.resetSimulation(physicsClientId=self.id)
+            self.bodies.clear()
         shape = make_shape(self.id)
         body = pybullet.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.id)
         self.bodies[k] = (body, shape)
-        while len(self.bodies) > SETTINGS.cache_size:
-            _, (old_body, old_shape) = self.bodies.popitem(last=False)
-            pybullet.removeBody(old_body, physicsClientId=self.id)
-            pybullet.removeCollisionShape(old_shape, physicsClientId=self.id)
         return body
 
     def pose(self, body: int, frame: Frame) -> None:

@@ -106,7 +106,7 @@ def test_beyond_the_query_distance_is_reported_not_returned(monkeypatch):
     assert isinstance(out, NoSignedDistance) and out.code == "out_of_range"
 
 
-def test_body_cache_evicts_and_removes_bodies(monkeypatch):
+def test_a_full_body_cache_resets_the_world_and_answers_stay_right(monkeypatch):
     import dataclasses
 
     rng = np.random.default_rng(7)  # sizes no other test has cached
@@ -117,7 +117,7 @@ def test_body_cache_evicts_and_removes_bodies(monkeypatch):
         assert backend.distance(A, B).distance == pytest.approx(closed_form(A, B), abs=PRIMITIVE_ATOL)
     client = pb._client()
     assert len(client.bodies) <= 4
-    assert pb.pybullet.getNumBodies(physicsClientId=client.id) <= 4 + 1  # + the margin probe's body at most
+    assert pb.pybullet.getNumBodies(physicsClientId=client.id) == len(client.bodies)
 
 
 def test_options_are_rejected_and_the_version_is_recorded():
