@@ -250,11 +250,7 @@ def time_raw_distance(pairs, repeats: int = 1) -> float:
     for A, B in pairs:
         geoms = (_primitive(A), _primitive(B))
         scene = _scene(geoms)
-        scene.prepare(geoms)
-        poses = FramePoseVector()
-        for frame_id, geom in zip(scene.frames, geoms, strict=True):
-            poses.set_value(frame_id, _transform(geom.frame))
-        scene.pose_port.FixValue(scene.context, poses)
+        scene.prepare(geoms)  # shapes and fixed poses; the poses reach the engine at the first query
         t0 = time.perf_counter()
         for _ in range(repeats):
             scene.query_port.Eval(scene.context).ComputeSignedDistancePairClosestPoints(scene.ids[0], scene.ids[1])
