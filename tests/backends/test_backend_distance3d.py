@@ -127,3 +127,22 @@ def test_solver_and_options_are_validated():
         get_backend("distance3d-gjk", tolerance=1e-6)
     backend = get_backend("distance3d-gjk-mpr")
     assert backend.version.startswith("distance3d 0.") and backend.info["mpr_tolerance"] == 1e-4
+
+
+@pytest.mark.parametrize("name", ("distance3d-gjk", "distance3d-gjk-epa", "distance3d-gjk-mpr", "distance3d-hull"))
+def test_the_backend_satisfies_the_protocol_and_spells_its_level(name):
+    from scabench.backends import Backend
+
+    backend = get_backend(name)
+    assert isinstance(backend, Backend) and backend.version and isinstance(backend.info, dict)
+    assert backend.supports("capsule", "capsule") and backend.supports("sphere", "capsule")
+    assert backend.name == (name if "@" in name or "hull" not in name else f"{name}@medium")
+
+
+def test_importing_the_backends_package_does_not_import_distance3d():
+    import subprocess
+    import sys
+
+    code = "import sys, scabench.backends; print('distance3d' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

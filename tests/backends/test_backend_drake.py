@@ -128,3 +128,22 @@ def test_options_are_rejected_and_the_version_is_recorded():
     with pytest.raises(ValueError, match="unknown option"):
         get_backend("drake", tolerance=1e-9)
     assert get_backend("drake-hull@coarse").version.startswith("drake 1.")
+
+
+@pytest.mark.parametrize("name", ("drake", "drake-hull", "drake-hull@fine"))
+def test_the_backend_satisfies_the_protocol_and_spells_its_level(name):
+    from scabench.backends import Backend
+
+    backend = get_backend(name)
+    assert isinstance(backend, Backend) and backend.version and isinstance(backend.info, dict)
+    assert backend.supports("capsule", "capsule") and backend.supports("sphere", "capsule")
+    assert backend.name == (name if "@" in name or "hull" not in name else f"{name}@medium")
+
+
+def test_importing_the_backends_package_does_not_import_drake():
+    import subprocess
+    import sys
+
+    code = "import sys, scabench.backends; print('pydrake' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -126,3 +126,22 @@ def test_options_are_rejected_and_the_version_is_recorded():
     backend = get_backend("pybullet-hull@fine")
     assert backend.version.startswith("pybullet 3.")
     assert backend.info["collision_margin_m"] == pytest.approx(1e-3) and backend.info["tessellation"] == "fine"
+
+
+@pytest.mark.parametrize("name", ("pybullet", "pybullet-hull", "pybullet-hull@coarse"))
+def test_the_backend_satisfies_the_protocol_and_spells_its_level(name):
+    from scabench.backends import Backend
+
+    backend = get_backend(name)
+    assert isinstance(backend, Backend) and backend.version and isinstance(backend.info, dict)
+    assert backend.supports("capsule", "capsule") and backend.supports("sphere", "capsule")
+    assert backend.name == (name if "@" in name or "hull" not in name else f"{name}@medium")
+
+
+def test_importing_the_backends_package_does_not_import_pybullet():
+    import subprocess
+    import sys
+
+    code = "import sys, scabench.backends; print('pybullet' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
