@@ -15,7 +15,10 @@ Solvers, each its own backend:
   vector ``mtv`` moves B out of A: depth ``|mtv|``, normal ``mtv / |mtv|`` (from A towards B).
   EPA reports no witness points, so they are the colliders' own support points along the normal
   (``A.support_function(n)``, ``B.support_function(-n)``), which are the exact penetration
-  witnesses when the normal is exact. An EPA that does not converge is ``solver_failure``.
+  witnesses when the normal is exact and the supports unique (on a flat side - a capsule's
+  cylinder, a hull's facet - the support function picks one end, so ``|p_B - p_A|`` can exceed
+  the depth: the property runner's ``witness`` check sees it). An EPA that does not converge, or whose
+  polytope outgrows ``max_faces`` (an ``assert`` in distance3d), is ``solver_failure``.
 - ``distance3d-gjk-mpr``: GJK, then on 0 ``mpr.mpr_penetration``, which returns a depth, a
   direction (from A towards B) and a contact position; the witnesses are the contact position
   moved by half the depth either way. MPR's depth is measured along the portal it refines, not

@@ -21,7 +21,8 @@ contactDistance * normal``. Quaternions are ``(x, y, z, w)``.
   :mod:`.tessellation`, which pybullet turns into a ``btConvexHullShape`` (its convex hull).
   Bullet collides convex shapes with a *collision margin* (pybullet's default for a mesh is
   1 mm, ``getDynamicsInfo(...)[-1]``); the adapter keeps the library's default, so the margin is
-  part of what is measured (recorded in ``info``). Sphere and capsule primitives carry their whole
+  part of what is measured (recorded in ``info``); the witness points lie on the inflated hulls, so
+  the plausibility check allows them that much beyond the shapes. Sphere and capsule primitives carry their whole
   radius as margin, so the margin is exact for them.
 
 Collision shapes and bodies are created once per size and level and cached (the client's world
@@ -32,6 +33,8 @@ its own.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import functools
 import math
 import os
 from collections import OrderedDict
@@ -42,7 +45,7 @@ import numpy as np
 from reference_impl.shapes import Shape
 
 from ._geometry import Frame, bounding_sphere, local_frame
-from .base import BackendBase, NoSignedDistance, Outcome
+from .base import OUTPUT_CHECKS, BackendBase, NoSignedDistance, Outcome, finish_result
 from .tessellation import DEFAULT_LEVEL, LocalMesh, check_level, tessellate
 
 
@@ -272,14 +275,20 @@ class PybulletHullBackend(_PybulletBase):
         return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
                 "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
 
+    def _finish(self, A, B, d, pa, pb, normal=None) -> Outcome:
+        # the witnesses lie on the hulls inflated by the margin: that much farther out is allowed
+        checks = dataclasses.replace(OUTPUT_CHECKS, witness_slack_abs=OUTPUT_CHECKS.witness_slack_abs + hull_margin())
+        return finish_result(A, B, d, pa, pb, normal, backend=self.name, checks=checks)
+
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         ta, tb = tessellate(A, self.level), tessellate(B, self.level)
         return self._run(A, B, ("hull", ta.mesh.key), _make_hull(ta.mesh), ta.frame,
                          ("hull", tb.mesh.key), _make_hull(tb.mesh), tb.frame)
 
 
+@functools.lru_cache(maxsize=1)
 def hull_margin() -> float:
-    """The collision margin (metres) pybullet gives a ``GEOM_MESH`` convex hull by default."""
+    """The collision margin (metres) pybullet gives a ``GEOM_MESH`` convex hull by default (read once)."""
     client = _client()
     body = client.body(0, ("margin-probe",), _make_hull(tessellate_probe()))
     return float(pybullet.getDynamicsInfo(body, -1, physicsClientId=client.id)[-1])
