@@ -60,7 +60,7 @@ def _per_call_ns(backend, sample) -> float | None:
     return backend.time_library_call(sample, repeats=PERF_REPEATS) * 1e9
 
 
-def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
+def perf_unit(pairs: int, seed: int, peers: list[str] | None = None) -> pd.DataFrame:
     """Per-pair time of the batch kernels and of the peers' per-call distances, in one process.
 
     Parameters
@@ -70,6 +70,8 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
         kernels search).
     seed : int
         Seed of the random body-sized pairs.
+    peers : list of str, optional
+        Some of :func:`per_call_peers` to time per call (default all); the others' columns stay empty.
 
     Returns
     -------
@@ -77,19 +79,25 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
         One row per pair type: ``kernel_ns_per_pair`` (the exact batch kernel), ``paper_ns_per_pair``
         (where the paper defines the pair), ``coal_ns_per_pair`` (raw ``coal.distance`` per call on coal
         primitives, geometry built beforehand) and ``coal_over_kernel``; and ``<peer>_ns_per_call`` for
-        each of :func:`per_call_peers`: one ``distance`` call through the peer's adapter (its input checks
-        and output validation included) on the first :data:`PER_CALL_SAMPLE` pairs. Empty (None) where
-        a peer does not support the pair type or is not installed. Every time is the best of
-        :data:`PERF_REPEATS` runs, in ns.
+        each of :func:`per_call_peers`: the library's own query
+        (:meth:`~scabench.backends.base.BackendBase.time_library_call`, objects built beforehand) on the
+        first ``pairs // 100`` pairs (at most :data:`PER_CALL_SAMPLE`, at least 10). Empty (None) where a
+        peer does not support the pair type, is not installed or was not asked for. Every time is the
+        best of :data:`PERF_REPEATS` runs, in ns.
     """
     rng = np.random.default_rng(seed)
-    peers = {}
+    wanted = per_call_peers() if peers is None else tuple(peers)
+    unknown = sorted(set(wanted) - set(per_call_peers()))
+    if unknown:
+        raise ValueError(f"peers: {', '.join(unknown)} are not timed per call; choose from {', '.join(per_call_peers())}")
+    timed = {}
     for name in ("coal", *per_call_peers()):
         try:
-            peers[name] = get_backend(name)
+            timed[name] = get_backend(name) if name == "coal" or name in wanted else None
         except BackendUnavailable:  # the kernels are still timed; this peer's column stays empty
-            peers[name] = None
-    coal = peers.pop("coal")
+            timed[name] = None
+    coal = timed.pop("coal")
+    per_call = max(10, min(PER_CALL_SAMPLE, pairs // 100))
     rows = []
     for kind_a, kind_b in ri.PAIR_KINDS:
         n = pairs // 10 if "ellipsoid" in kind_a or "elliptical" in kind_a else pairs
@@ -108,8 +116,8 @@ def perf_unit(pairs: int, seed: int) -> pd.DataFrame:
         row = {"pair": f"{kind_a}-{kind_b}", "pairs": n, "kernel_ns_per_pair": kernel,
                "paper_ns_per_pair": paper, "coal_ns_per_pair": raw,
                "coal_over_kernel": None if raw is None else raw / kernel}
-        sample = [(A[i], B[i]) for i in range(min(PER_CALL_SAMPLE, n))]
-        for name, peer in peers.items():
+        sample = [(A[i], B[i]) for i in range(min(per_call, n))]
+        for name, peer in timed.items():
             supported = peer is not None and peer.supports(kind_a, kind_b)
             row[f"{name}_ns_per_call"] = _per_call_ns(peer, sample) if supported else None
         rows.append(row)

@@ -92,6 +92,14 @@ _FIXED = {
     "coal-hull": "#8c564b",
     "mujoco": "#9467bd",
     "mujoco-hull": "#c5b0d5",
+    "pybullet": "#d62728",
+    "pybullet-hull": "#ff9896",
+    "drake": "#e377c2",
+    "drake-hull": "#f7b6d2",
+    "distance3d-gjk": "#bcbd22",
+    "distance3d-gjk-epa": "#dbdb8d",
+    "distance3d-gjk-mpr": "#7f7f00",
+    "distance3d-hull": "#c49c94",
 }
 _ASSIGNED: dict[str, object] = {}
 
@@ -107,8 +115,8 @@ _KIND_COLOR = {
 def color_for(label: str):
     """A colour for ``label``, the same for every figure drawn in this process."""
     label = str(label)
-    if label in _FIXED:
-        return _FIXED[label]
+    if label.split("@")[0] in _FIXED:  # a tessellated backend's level keeps its library's colour
+        return _FIXED[label.split("@")[0]]
     if label not in _ASSIGNED:
         used = set(_FIXED.values()) | {matplotlib.colors.to_hex(c) for c in _ASSIGNED.values()}
         free = [c for c in _PALETTE if matplotlib.colors.to_hex(c) not in used]

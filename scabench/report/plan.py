@@ -12,7 +12,7 @@ from pathlib import Path
 from scabench.backends import BackendUnavailable, get_backend
 from scabench.motion.dance import VARIANTS
 from scabench.motion.dance_units import THETA_SWEEP_DEG, clip_label, continuity_unit, dance_unit
-from scabench.perf.timing import perf_unit
+from scabench.perf.timing import per_call_peers, perf_unit
 from scabench.runs.units import Unit
 from scabench.verify.accuracy import accuracy_units
 from scabench.verify.hunt import hunt_unit
@@ -24,11 +24,14 @@ REPORT_BACKENDS = (
     "reference", "paper", "fcl", "fcl-unsigned", "coal", "mujoco",
     "coal-hull@coarse", "coal-hull@medium", "coal-hull@fine", "coal-mesh@medium",
     "fcl-hull@medium", "fcl-mesh@medium",
+    # the other peers, their hulls at one level only (the level study is coal's and FCL's)
+    "pybullet", "drake", "distance3d-gjk", "distance3d-gjk-epa", "distance3d-gjk-mpr",
+    "pybullet-hull@medium", "drake-hull@medium", "distance3d-hull@medium",
 )
 QUICK_BACKENDS = ("reference", "paper", "fcl", "coal", "coal-hull@medium")
 #: The report's hunts. Every query runs in a watched worker (:mod:`scabench.verify.watchdog`), so a
 #: library call that never returns on a shrunk, degenerate pair is recorded as a finding.
-HUNT_BACKENDS = ("fcl", "paper", "coal", "mujoco")
+HUNT_BACKENDS = ("fcl", "paper", "coal", "mujoco", "pybullet", "drake", "distance3d-gjk-epa")
 HUNT_PAIRS = (("capsule", "capsule"), ("capsule", "elliptical_capsule"))
 DANCE_MODELS = ("exact", "paper")
 
@@ -94,5 +97,7 @@ def plan_units(options: SuiteOptions, out: Path, families, clips, skipped: list)
                     "thetas_deg": [2.0] if v == "none" else thetas,
                     "series_scopes": ["arms_torso"], "sweep_scopes": ["arms_torso"]}))
     plan["continuity"] = [Unit("continuity", clip_label(clip), continuity_unit, {"clip": clip}) for clip in clips]
-    plan["perf"].append(Unit("perf", "kernels", perf_unit, {"pairs": options.perf_pairs, "seed": options.seed}))
+    timed_peers = [name for name in per_call_peers() if name in backends]
+    plan["perf"].append(Unit("perf", "kernels", perf_unit, {"pairs": options.perf_pairs, "seed": options.seed,
+                                                            "peers": timed_peers}))
     return plan

@@ -78,7 +78,8 @@ def _sources() -> dict:
 
 def _versions() -> dict:
     out = {"python": platform.python_version()}
-    for dist in ("numpy", "numba", "python-fcl", "coal", "trimesh", "hypothesis", "pandas", "mujoco", "scabench"):
+    for dist in ("numpy", "numba", "python-fcl", "coal", "trimesh", "hypothesis", "pandas", "mujoco", "pybullet", "drake",
+                 "distance3d", "scabench"):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
