@@ -194,7 +194,7 @@ def _format_summary(summary) -> str:
 
 def _installed(names) -> list:
     """The names whose libraries are installed; the others are listed on stderr."""
-    from .backends import BackendUnavailable, get_backend
+    from scabench.backends import BackendUnavailable, get_backend
 
     kept = []
     for name in names:

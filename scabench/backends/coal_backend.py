@@ -26,7 +26,14 @@ import numpy as np
 from reference_impl.shapes import Shape
 from scabench.backends._geometry import Frame, local_frame
 from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
-from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, Tessellation, check_level, tessellate
+from scabench.backends.tessellation import (
+    DEFAULT_LEVEL,
+    LocalMesh,
+    TessellatedMixin,
+    Tessellation,
+    check_level,
+    tessellate,
+)
 
 __all__ = ["CoalSettings", "SETTINGS", "CoalPrimitiveBackend", "CoalMeshBackend", "library_version",
            "REQUEST_OPTIONS"]
@@ -196,7 +203,7 @@ def _contained(ta: Tessellation, tb: Tessellation) -> bool:
     return bool(tb.contains(ta.vertices[:1])[0] or ta.contains(tb.vertices[:1])[0])
 
 
-class CoalMeshBackend(_CoalBase):
+class CoalMeshBackend(TessellatedMixin, _CoalBase):
     """coal on tessellations: ``coal-mesh`` (BVHModelOBBRSS) or ``coal-hull`` (Convex, GJK/EPA).
 
     Parameters
@@ -217,15 +224,7 @@ class CoalMeshBackend(_CoalBase):
 
     @property
     def info(self) -> dict:
-        lv = check_level(self.level)
-        return {"geometry": "coal.Convex" if self.hull else "coal.BVHModelOBBRSS", "tessellation": self.level,
-                "n_around": lv.n_around, "n_lat": lv.n_lat, "request": self._request_info(),
-                "hausdorff": "per shape: see pair_info"}
-
-    def pair_info(self, A: Shape, B: Shape) -> dict:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
-        return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
-                "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
+        return {**self.tessellation_info(), "geometry": "coal.Convex" if self.hull else "coal.BVHModelOBBRSS", "request": self._request_info()}
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         ta, tb = tessellate(A, self.level), tessellate(B, self.level)

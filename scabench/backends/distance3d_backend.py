@@ -45,10 +45,9 @@ with warnings.catch_warnings():  # numba's performance hints about non-contiguou
     from distance3d import colliders, epa, gjk, mpr  # noqa: E402  (imported only when installed)
 
 from reference_impl.shapes import Shape
-
-from ._geometry import Frame, local_frame
-from .base import BackendBase, NoSignedDistance, Outcome
-from .tessellation import DEFAULT_LEVEL, check_level, tessellate
+from scabench.backends._geometry import Frame, local_frame
+from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
+from scabench.backends.tessellation import DEFAULT_LEVEL, TessellatedMixin, check_level, tessellate
 
 __all__ = ["SOLVERS", "Distance3dSettings", "SETTINGS", "Distance3dPrimitiveBackend", "Distance3dHullBackend",
            "library_version", "time_raw_distance", "warm_up"]
@@ -239,7 +238,7 @@ class Distance3dPrimitiveBackend(_Distance3dBase):
         return self._run(A, B, _collider(A), _collider(B))
 
 
-class Distance3dHullBackend(_Distance3dBase):
+class Distance3dHullBackend(TessellatedMixin, _Distance3dBase):
     """distance3d ``ConvexHullVertices`` of a tessellation with GJK and EPA: ``distance3d-hull@<level>``.
 
     Parameters
@@ -257,14 +256,7 @@ class Distance3dHullBackend(_Distance3dBase):
 
     @property
     def info(self) -> dict:
-        lv = check_level(self.level)
-        return {**self._settings_info(), "geometry": "colliders.ConvexHullVertices", "tessellation": self.level,
-                "n_around": lv.n_around, "n_lat": lv.n_lat, "hausdorff": "per shape: see pair_info"}
-
-    def pair_info(self, A: Shape, B: Shape) -> dict:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
-        return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
-                "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
+        return {**self.tessellation_info(), **self._settings_info(), "geometry": "colliders.ConvexHullVertices"}
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         return self._run(A, B, _hull_collider(A, self.level), _hull_collider(B, self.level))

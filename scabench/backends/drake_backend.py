@@ -43,10 +43,9 @@ from pydrake.geometry import (  # noqa: E402  (the registry imports this module 
 from pydrake.math import RigidTransform, RotationMatrix
 
 from reference_impl.shapes import Shape
-
-from ._geometry import Frame, local_frame
-from .base import BackendBase, Outcome, Unsupported
-from .tessellation import DEFAULT_LEVEL, LocalMesh, check_level, tessellate
+from scabench.backends._geometry import Frame, local_frame
+from scabench.backends.base import BackendBase, Outcome, Unsupported
+from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, check_level, tessellate
 
 __all__ = ["DrakePrimitiveBackend", "DrakeHullBackend", "library_version", "refused_pairs", "time_raw_distance"]
 
@@ -204,7 +203,7 @@ class DrakePrimitiveBackend(_DrakeBase):
         return self._run(A, B, _primitive(A), _primitive(B))
 
 
-class DrakeHullBackend(_DrakeBase):
+class DrakeHullBackend(TessellatedMixin, _DrakeBase):
     """Drake ``Convex`` shapes of a tessellation: ``drake-hull@<level>``.
 
     Parameters
@@ -220,15 +219,7 @@ class DrakeHullBackend(_DrakeBase):
 
     @property
     def info(self) -> dict:
-        lv = check_level(self.level)
-        return {**self._info(), "geometry": "Convex (hull of the tessellation's vertices)",
-                "tessellation": self.level, "n_around": lv.n_around, "n_lat": lv.n_lat,
-                "hausdorff": "per shape: see pair_info"}
-
-    def pair_info(self, A: Shape, B: Shape) -> dict:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
-        return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
-                "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
+        return {**self.tessellation_info(), **self._info(), "geometry": "Convex (hull of the tessellation's vertices)"}
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         ta, tb = tessellate(A, self.level), tessellate(B, self.level)

@@ -27,7 +27,14 @@ import numpy as np
 from reference_impl.shapes import Shape
 from scabench.backends._geometry import Frame, local_frame
 from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
-from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, Tessellation, check_level, tessellate
+from scabench.backends.tessellation import (
+    DEFAULT_LEVEL,
+    LocalMesh,
+    TessellatedMixin,
+    Tessellation,
+    check_level,
+    tessellate,
+)
 
 __all__ = ["FCLSettings", "SETTINGS", "FCLPrimitiveBackend", "FCLMeshBackend", "library_version"]
 
@@ -194,7 +201,7 @@ def _contained(ta: Tessellation, tb: Tessellation) -> bool:
     return bool(tb.contains(ta.vertices[:1])[0] or ta.contains(tb.vertices[:1])[0])
 
 
-class FCLMeshBackend(BackendBase):
+class FCLMeshBackend(TessellatedMixin, BackendBase):
     """FCL on tessellations: ``fcl-mesh`` (BVHModel, OBBRSS) or ``fcl-hull`` (Convex).
 
     Both shapes are tessellated (:func:`.tessellation.tessellate`) at ``level``; the models are
@@ -217,15 +224,7 @@ class FCLMeshBackend(BackendBase):
 
     @property
     def info(self) -> dict:
-        lv = check_level(self.level)
-        return {"geometry": "fcl.Convex" if self.hull else "fcl.BVHModel (OBBRSS)", "tessellation": self.level,
-                "n_around": lv.n_around, "n_lat": lv.n_lat, "enable_signed_distance": True,
-                "hausdorff": "per shape: see pair_info"}
-
-    def pair_info(self, A: Shape, B: Shape) -> dict:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
-        return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
-                "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
+        return {**self.tessellation_info(), "geometry": "fcl.Convex" if self.hull else "fcl.BVHModel (OBBRSS)", "enable_signed_distance": True}
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         ta, tb = tessellate(A, self.level), tessellate(B, self.level)

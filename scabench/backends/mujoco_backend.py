@@ -26,7 +26,7 @@ import numpy as np
 from reference_impl.shapes import Shape
 from scabench.backends._geometry import Frame, bounding_sphere, local_frame
 from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
-from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, check_level, tessellate
+from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, check_level, tessellate
 
 __all__ = ["MujocoSettings", "SETTINGS", "MujocoPrimitiveBackend", "MujocoMeshBackend", "library_version"]
 
@@ -223,7 +223,7 @@ class MujocoPrimitiveBackend(_MujocoBase):
         return self._run(A, B, model, data, fa, fb)
 
 
-class MujocoMeshBackend(_MujocoBase):
+class MujocoMeshBackend(TessellatedMixin, _MujocoBase):
     """MuJoCo mesh geoms (collided as convex hulls) of a tessellation: ``mujoco-hull@<level>``.
 
     Parameters
@@ -241,14 +241,7 @@ class MujocoMeshBackend(_MujocoBase):
 
     @property
     def info(self) -> dict:
-        lv = check_level(self.level)
-        return {"geometry": "mesh geom (convex hull)", "tessellation": self.level, "n_around": lv.n_around,
-                "n_lat": lv.n_lat, "opt": self._options_info(), "hausdorff": "per shape: see pair_info"}
-
-    def pair_info(self, A: Shape, B: Shape) -> dict:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
-        return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
-                "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
+        return {**self.tessellation_info(), "geometry": "mesh geom (convex hull)", "opt": self._options_info()}
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         ta, tb = tessellate(A, self.level), tessellate(B, self.level)

@@ -43,10 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from reference_impl.shapes import Shape
-
-from ._geometry import Frame, bounding_sphere, local_frame
-from .base import OUTPUT_CHECKS, BackendBase, NoSignedDistance, Outcome, finish_result
-from .tessellation import DEFAULT_LEVEL, LocalMesh, check_level, tessellate
+from scabench.backends._geometry import Frame, bounding_sphere, local_frame
+from scabench.backends.base import OUTPUT_CHECKS, BackendBase, NoSignedDistance, Outcome, finish_result
+from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, check_level, tessellate
 
 
 @contextlib.contextmanager
@@ -252,7 +251,7 @@ class PybulletPrimitiveBackend(_PybulletBase):
         return self._run(A, B, key_a, _make_primitive(key_a), fa, key_b, _make_primitive(key_b), fb)
 
 
-class PybulletHullBackend(_PybulletBase):
+class PybulletHullBackend(TessellatedMixin, _PybulletBase):
     """pybullet convex hulls (``GEOM_MESH``) of a tessellation: ``pybullet-hull@<level>``.
 
     Parameters
@@ -268,15 +267,7 @@ class PybulletHullBackend(_PybulletBase):
 
     @property
     def info(self) -> dict:
-        lv = check_level(self.level)
-        return {"geometry": "GEOM_MESH (btConvexHullShape)", "tessellation": self.level, "n_around": lv.n_around,
-                "n_lat": lv.n_lat, "collision_margin_m": hull_margin(),
-                "hausdorff": "per shape: see pair_info"}
-
-    def pair_info(self, A: Shape, B: Shape) -> dict:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
-        return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
-                "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
+        return {**self.tessellation_info(), "geometry": "GEOM_MESH (btConvexHullShape)", "collision_margin_m": hull_margin()}
 
     def _finish(self, A, B, d, pa, pb, normal=None) -> Outcome:
         # the witnesses lie on the hulls inflated by the margin: that much farther out is allowed
@@ -299,7 +290,7 @@ def hull_margin() -> float:
 
 def tessellate_probe() -> LocalMesh:
     """A small coarse mesh (a 0.1 m sphere) used to read library defaults."""
-    from .tessellation import local_mesh
+    from scabench.backends.tessellation import local_mesh
 
     return local_mesh([0.1, 0.1, 0.1], 0.0, "coarse")
 

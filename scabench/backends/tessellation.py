@@ -472,3 +472,24 @@ def _distance_to_mesh(tm, points: np.ndarray) -> np.ndarray:
             best[doubtful] = exact(pts[doubtful], every).min(axis=1)
         out[start:start + len(pts)] = best
     return out
+
+
+class TessellatedMixin:
+    """The tessellated adapters' shared part: their level's description and each pair's Hausdorff errors.
+
+    Listed first among an adapter's bases, so that its :meth:`pair_info` is the one used.
+    """
+
+    level: str
+
+    def tessellation_info(self) -> dict:
+        """The level's entries of the adapter's ``info``."""
+        lv = check_level(self.level)
+        return {"tessellation": self.level, "n_around": lv.n_around, "n_lat": lv.n_lat,
+                "hausdorff": "per shape: see pair_info"}
+
+    def pair_info(self, A: Shape, B: Shape) -> dict:
+        """The two tessellations' Hausdorff errors (m) and face counts."""
+        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
+                "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
