@@ -192,6 +192,27 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
         if hv < best:
             best = hv
             u0, u1, u2 = q0, q1, q2
+    done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, u0, u1, u2, False, work)
+    if not done:
+        return False, best, -1.0
+    h, witness, xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
+    gap = xn + h
+    u_out[0], u_out[1], u_out[2] = u0, u1, u2
+    return h < 0.0 and gap <= tol and witness <= tol, h, gap
+
+
+@njit(cache=True, error_model="numpy")
+def _walk(c, r, L, S, k, tol, u0, u1, u2, exact_hessian, work):
+    """Newton steps and the active-set walk from ``u`` to a stationary point of ``H`` (see the module
+    docstring). Returns ``(done, u0, u1, u2, ke, sgm)``; ``done`` is False when the walk gave up.
+
+    ``work`` (3, 3): rows 0-1 receive the segments (parallel ones merged), ``work[2, 0:2]`` the
+    multipliers of the kink circles the direction ends on (``nan`` for a segment off its circle).
+    Also returned: the number of segments after merging and the sign of the merge.
+    ``exact_hessian`` uses the Riemannian Hessian as it is wherever it is positive definite (a
+    penetrating pair's minimum, ``H - r > 0``), with the flipped sign only where it is not; without it
+    the sign is always flipped (the separated path).
+    """
     # Exactly parallel segments share one kink circle: merged into one segment (the point of M and the
     # bound below still use each segment, so an almost parallel pair only widens the gap).
     Se = work[0:2]
@@ -211,6 +232,8 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             for i in range(3):
                 Se[0, i] = S[0, i] + sgm * S[1, i]
             ke = 1
+    work[2, 0] = np.nan
+    work[2, 1] = np.nan
     # Stratum: act_j (on circle j) or sign sg_j of s_j . u.
     sg0 = 1.0
     sg1 = 1.0
@@ -264,12 +287,16 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             d0, d1, d2 = _unit(h1 * u2 - h2 * u1, h2 * u0 - h0 * u2, h0 * u1 - h1 * u0)
             gd = wx * d0 + wy * d1 + wz * d2
             hdd = -val
+            qsum = 0.0
             for e in range(2):
                 _, ya, _, q, _, _ = _ellipsoid_terms(L, e, u0, u1, u2, d0, d1, d2, d0, d1, d2)
                 gd += ya
                 hdd += q
+                qsum += q
+            if exact_hessian and not hdd > 0.0:
+                hdd = abs(val) + qsum
             if not hdd > 0.0:
-                return False, best, -1.0
+                return False, u0, u1, u2, ke, sgm
             a = -gd / hdd
             x0, x1, x2 = a * d0, a * d1, a * d2
         else:
@@ -277,8 +304,9 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             f0, f1, f2 = u1 * d2 - u2 * d1, u2 * d0 - u0 * d2, u0 * d1 - u1 * d0
             gd = wx * d0 + wy * d1 + wz * d2
             gf = wx * f0 + wy * f1 + wz * f2
-            hdd = abs(val)
-            hff = abs(val)
+            shift = -val if exact_hessian else abs(val)
+            hdd = shift
+            hff = shift
             hdf = 0.0
             for e in range(2):
                 _, ya, yb, qdd, qdf, qff = _ellipsoid_terms(L, e, u0, u1, u2, d0, d1, d2, f0, f1, f2)
@@ -288,8 +316,12 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
                 hdf += qdf
                 hff += qff
             det = hdd * hff - hdf * hdf
+            if exact_hessian and not (hdd > 0.0 and det > 0.0):
+                hdd += abs(val) - shift
+                hff += abs(val) - shift
+                det = hdd * hff - hdf * hdf
             if not (hdd > 0.0 and det > 0.0):
-                return False, best, -1.0
+                return False, u0, u1, u2, ke, sgm
             a = -(hff * gd - hdf * gf) / det
             b = -(hdd * gf - hdf * gd) / det
             x0, x1, x2 = a * d0 + b * f0, a * d1 + b * f1, a * d2 + b * f2
@@ -326,7 +358,7 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
                 nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
                 if not nn > PARALLEL_SINE * np.sqrt(sn2) * np.sqrt(
                         Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2]):
-                    return False, best, -1.0
+                    return False, u0, u1, u2, ke, sgm
                 sgn = 1.0 if n0 * v0 + n1 * v1 + n2 * v2 >= 0.0 else -1.0
                 v0, v1, v2 = sgn * n0 / nn, sgn * n1 / nn, sgn * n2 / nn
             else:
@@ -338,7 +370,7 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
                 act1 = True
             walks += 1
             if walks > MAX_WALK:
-                return False, best, -1.0
+                return False, u0, u1, u2, ke, sgm
             continue
         # Backtracking on the stratum's value (a full step may tie within rounding near the minimum).
         accepted = False
@@ -356,7 +388,7 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             x0, x1, x2 = 0.5 * x0, 0.5 * x1, 0.5 * x2
             step *= 0.5
         if not accepted:
-            return False, best, -1.0
+            return False, u0, u1, u2, ke, sgm
         u0, u1, u2 = v0, v1, v2
         if newton_step >= STEP_TOL:
             continue
@@ -376,7 +408,7 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             break
         walks += 1
         if walks > MAX_WALK:
-            return False, best, -1.0
+            return False, u0, u1, u2, ke, sgm
         if j == 0:
             act0 = False
             sg0 = 1.0 if tj > 0.0 else -1.0
@@ -384,16 +416,32 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             act1 = False
             sg1 = 1.0 if tj > 0.0 else -1.0
     if not done:
-        return False, best, -1.0
-    # Certificate: a point x of the Minkowski difference against the bound -H(u).
+        return False, u0, u1, u2, ke, sgm
+    if act0:
+        work[2, 0] = t0
+    if act1:
+        work[2, 1] = t1
+    return True, u0, u1, u2, ke, sgm
+
+
+@njit(cache=True, error_model="numpy")
+def _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work):
+    """The point ``x`` of ``M`` at the end of :func:`_walk`: returns ``(H(u), |x - H(u) u|, |x|)`` and
+    writes the segments' multipliers to ``work[2, :k]``.
+
+    A segment on its kink circle takes its multiplier clamped to [-1, 1], the others the sign of
+    ``s_j . u``. ``point_a - point_b = x``, so the middle value says how far the witness points are from
+    ``distance x normal``: the gap bounds the distance's error only, this asks for the direction too.
+    """
+    Se = work[0:2]
     x0, x1, x2 = c[0] + r * u0, c[1] + r * u1, c[2] + r * u2
     for e in range(2):
         p0, p1, p2 = _ellipsoid_point(L, e, u0, u1, u2)
         x0, x1, x2 = x0 + p0, x1 + p1, x2 + p2
     for j in range(ke):
-        on = act0 if j == 0 else act1
-        if on:
-            tj = min(1.0, max(-1.0, t0 if j == 0 else t1))
+        tw = work[2, j]
+        if tw == tw:
+            tj = min(1.0, max(-1.0, tw))
         else:
             tj = 1.0 if Se[j, 0] * u0 + Se[j, 1] * u1 + Se[j, 2] * u2 >= 0.0 else -1.0
         work[2, j] = tj
@@ -401,13 +449,8 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
     if ke < k:
         work[2, 1] = sgm * work[2, 0]
     h = _h(c, r, L, S, k, u0, u1, u2)
-    gap = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2) + h
-    # The gap bounds the distance's error only; the witness points (x = point_a - point_b) must also
-    # be distance x normal, which asks for the direction to be right, not just its value.
     r0, r1, r2 = x0 - h * u0, x1 - h * u1, x2 - h * u2
-    witness = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    u_out[0], u_out[1], u_out[2] = u0, u1, u2
-    return h < 0.0 and gap <= tol and witness <= tol, h, gap
+    return h, np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
