@@ -44,7 +44,7 @@ from numba import njit
 from .branch_bound import branch_and_bound
 from .h_value import support_value
 from .normal_feet import MAX_FEET, normal_feet
-from .two_ellipsoid import separated_solve
+from .two_ellipsoid import penetrating_solve, separated_solve
 from .vec import cross3, dot3, norm3
 
 #: Tolerance of the two-ellipsoid global certificate, relative to the size of the pair.
@@ -420,8 +420,8 @@ def _circle_newton(theta, lo, hi, e1, e2, c, r, L, ne, S, k, j):
 
 @njit(cache=True)
 def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
-    """Minimum of ``H`` over unit directions for ``ne = 2``: the certified fast path of
-    :mod:`two_ellipsoid` for separated bodies, else :func:`search_two_ellipsoids`.
+    """Minimum of ``H`` over unit directions for ``ne = 2``: the certified fast paths of
+    :mod:`two_ellipsoid` (separated, then penetrating), else :func:`search_two_ellipsoids`.
 
     Parameters
     ----------
@@ -438,7 +438,11 @@ def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
     hmin : float
     """
     L, scale = _two_ellipsoid_data(c, r, R, D, S, k)
-    ok, h, _gap = separated_solve(c, r, L, S, k, CERTIFICATE_TOL * scale, ubest, np.empty((3, 3)))
+    work = np.empty((12, 3))
+    ok, h, _gap = separated_solve(c, r, L, S, k, CERTIFICATE_TOL * scale, ubest, work)
+    if ok:
+        return h
+    ok, h = penetrating_solve(c, r, L, S, k, CERTIFICATE_TOL * scale, ubest, work)
     if ok:
         return h
     return _search(c, r, R, L, S, k, scale, ubest)

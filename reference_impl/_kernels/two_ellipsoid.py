@@ -40,6 +40,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .one_ellipsoid import EPS, GAP_TOL, exhaustive_solve, fast_solve
 from .segments import perpendicular_unit
 
 #: Newton and support steps per pair before the fast path gives up.
@@ -498,13 +499,14 @@ def pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S):
 
 
 #: Rows of the work space of :func:`separated_row`.
-WORK_ROWS = 16
+WORK_ROWS = 22
 
 
 @njit(cache=True, error_model="numpy")
 def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, normal, work):
-    """Row ``i`` of a packed two-ellipsoid batch through :func:`separated_solve`; returns whether it
-    certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and ``normal[i]`` are written, else nothing).
+    """Row ``i`` of a packed two-ellipsoid batch through :func:`separated_solve`, else
+    :func:`penetrating_solve`; returns whether it certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and
+    ``normal[i]`` are written, else nothing).
 
     ``work`` has shape (``WORK_ROWS``, 3). The witness points are the bodies' support points in
     ``+-normal`` with each segment at its multiplier, so ``pa - pb`` is the certificate's point of ``M``.
@@ -513,11 +515,13 @@ def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, 
     c = work[6]
     S = work[7:9]
     u = work[9]
-    inner = work[10:13]
+    inner = work[10:22]
     r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
     ok, h, _gap = separated_solve(c, r, L, S, k, tol * scale, u, inner)
     if not ok:
-        return False
+        ok, h = penetrating_solve(c, r, L, S, k, tol * scale, u, inner)
+        if not ok:
+            return False
     u0, u1, u2 = u[0], u[1], u[2]
     xa0, xa1, xa2 = _ellipsoid_point(L, 0, u0, u1, u2)
     xb0, xb1, xb2 = _ellipsoid_point(L, 1, u0, u1, u2)
@@ -570,3 +574,250 @@ def separated_rows(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, tol, certified, gap, 
         ok, h[i], g = separated_solve(c, r, L, S, k, tol * scale, u, t)
         certified[i] = ok
         gap[i] = g / scale if g >= 0.0 else g
+
+
+# --------------------------------------------------------------------------------------------
+# Penetrating (and touching) pairs: a local minimum certified by an inner one-ellipsoid body.
+# --------------------------------------------------------------------------------------------
+
+#: Local solves (from the best start, then from the minimiser of a failed bound) before giving up.
+MAX_DEEP_TRIES = 3
+#: Sweeps of the cyclic Jacobi eigen-solver of a 3 x 3 matrix (it converges quadratically: 5-6 do).
+JACOBI_SWEEPS = 12
+
+
+@njit(cache=True, error_model="numpy")
+def _jacobi3(A, V):
+    """Eigen-decomposition of the symmetric 3 x 3 ``A`` in place: ``A`` ends diagonal (its eigenvalues),
+    ``V`` (3, 3) receives the eigenvectors as columns (cyclic Jacobi rotations)."""
+    for i in range(3):
+        for j in range(3):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(JACOBI_SWEEPS):
+        off = A[0, 1] * A[0, 1] + A[0, 2] * A[0, 2] + A[1, 2] * A[1, 2]
+        diag = A[0, 0] * A[0, 0] + A[1, 1] * A[1, 1] + A[2, 2] * A[2, 2]
+        if not off > 1e-36 * diag:
+            break
+        for p, q in ((0, 1), (0, 2), (1, 2)):
+            apq = A[p, q]
+            if apq == 0.0:
+                continue
+            theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+            t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+            cs = 1.0 / np.sqrt(t * t + 1.0)
+            sn = t * cs
+            for m in range(3):
+                amp, amq = A[m, p], A[m, q]
+                A[m, p], A[m, q] = cs * amp - sn * amq, sn * amp + cs * amq
+            for m in range(3):
+                apm, aqm = A[p, m], A[q, m]
+                A[p, m], A[q, m] = cs * apm - sn * aqm, sn * apm + cs * aqm
+            for m in range(3):
+                vmp, vmq = V[m, p], V[m, q]
+                V[m, p], V[m, q] = cs * vmp - sn * vmq, sn * vmp + cs * vmq
+
+
+@njit(cache=True, error_model="numpy")
+def inner_bound(c, r, L, S, k, u0, u1, u2, work):
+    """A lower bound of ``min H`` that is tight at the direction ``u``, and the direction of its minimum.
+
+    For any orthogonal ``Q`` and unit ``b``, ``|L_0^T v| + |L_1^T v| + |s . v| >= |(L_0 + L_1 Q^T + s b^T)^T v|``
+    (the triangle inequality), so ``H >= G = c.v + r + |L_G^T v| + |s_keep . v|``, the support function of
+    one ellipsoid and one segment: its global minimum is exact (:mod:`one_ellipsoid`). ``Q`` (a
+    reflection) and ``b`` make every folded term point the same way at ``u``, so ``G(u) = H(u)``; the
+    segment nearest its kink circle at ``u`` is kept out of the fold (a kink folded in loses the bound
+    at first order).
+
+    Parameters
+    ----------
+    c, r, L, S, k
+        As in :func:`separated_solve`.
+    u0, u1, u2 : float
+        The unit direction the bound is tight at.
+    work : array, shape (9, 3)
+
+    Returns
+    -------
+    lower : float
+        ``min G`` less a bound of the eigen-decomposition's error (``-inf`` when degenerate).
+    g0, g1, g2 : float
+        The direction of ``min G``.
+    """
+    LG = work[0:3]
+    V = work[3:6]
+    A = work[6:9]
+    # b = y_0 / |y_0|, a = y_1 / |y_1| (y_e = L_e^T u); Q: the Householder reflection taking a to b.
+    y0, y1, y2 = 0.0, 0.0, 0.0
+    z0, z1, z2 = 0.0, 0.0, 0.0
+    for m in range(3):
+        ym = L[0, 0, m] * u0 + L[0, 1, m] * u1 + L[0, 2, m] * u2
+        zm = L[1, 0, m] * u0 + L[1, 1, m] * u1 + L[1, 2, m] * u2
+        if m == 0:
+            y0, z0 = ym, zm
+        elif m == 1:
+            y1, z1 = ym, zm
+        else:
+            y2, z2 = ym, zm
+    b0, b1, b2 = _unit(y0, y1, y2)
+    a0, a1, a2 = _unit(z0, z1, z2)
+    w0, w1, w2 = a0 - b0, a1 - b1, a2 - b2
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    inv = 2.0 / ww if ww > 0.0 else 0.0
+    for i in range(3):
+        # (L_1 Q^T)[i, m] = sum_n L_1[i, n] Q[m, n], Q = I - 2 w w^T / |w|^2
+        lw = (L[1, i, 0] * w0 + L[1, i, 1] * w1 + L[1, i, 2] * w2) * inv
+        LG[i, 0] = L[0, i, 0] + L[1, i, 0] - lw * w0
+        LG[i, 1] = L[0, i, 1] + L[1, i, 1] - lw * w1
+        LG[i, 2] = L[0, i, 2] + L[1, i, 2] - lw * w2
+    keep = -1
+    least = np.inf
+    for j in range(k):
+        sn = np.sqrt(S[j, 0] * S[j, 0] + S[j, 1] * S[j, 1] + S[j, 2] * S[j, 2])
+        su = abs(S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2) / sn
+        if su < least:
+            least = su
+            keep = j
+    for j in range(k):
+        if j == keep:
+            continue
+        sg = 1.0 if S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2 >= 0.0 else -1.0
+        for i in range(3):
+            LG[i, 0] += sg * S[j, i] * b0
+            LG[i, 1] += sg * S[j, i] * b1
+            LG[i, 2] += sg * S[j, i] * b2
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = LG[i, 0] * LG[j, 0] + LG[i, 1] * LG[j, 1] + LG[i, 2] * LG[j, 2]
+    for i in range(3):
+        for j in range(3):
+            LG[i, j] = A[i, j]  # keep A: the residual of the decomposition is measured against it
+    _jacobi3(A, V)
+    lam0, lam1, lam2 = A[0, 0], A[1, 1], A[2, 2]
+    resid = 0.0
+    for i in range(3):
+        for j in range(3):
+            e = V[i, 0] * lam0 * V[j, 0] + V[i, 1] * lam1 * V[j, 1] + V[i, 2] * lam2 * V[j, 2] - LG[i, j]
+            resid += e * e
+    dmin2 = min(lam0, lam1, lam2)
+    if not dmin2 > 0.0:
+        return -np.inf, u0, u1, u2
+    d0, d1, d2 = np.sqrt(lam0), np.sqrt(lam1), np.sqrt(lam2)
+    # local frame of the ellipsoid: c and the kept segment in the eigenvector basis
+    cx = V[0, 0] * c[0] + V[1, 0] * c[1] + V[2, 0] * c[2]
+    cy = V[0, 1] * c[0] + V[1, 1] * c[1] + V[2, 1] * c[2]
+    cz = V[0, 2] * c[0] + V[1, 2] * c[1] + V[2, 2] * c[2]
+    sx, sy, sz = 0.0, 0.0, 0.0
+    if keep >= 0:
+        sx = V[0, 0] * S[keep, 0] + V[1, 0] * S[keep, 1] + V[2, 0] * S[keep, 2]
+        sy = V[0, 1] * S[keep, 0] + V[1, 1] * S[keep, 1] + V[2, 1] * S[keep, 2]
+        sz = V[0, 2] * S[keep, 0] + V[1, 2] * S[keep, 1] + V[2, 2] * S[keep, 2]
+    ok, hv, v0, v1, v2, _x1, _x2 = fast_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
+    slack = GAP_TOL
+    if not ok:
+        hv, v0, v1, v2, _x1, _x2 = exhaustive_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
+        slack = 0.0
+    size = r + np.sqrt(cx * cx + cy * cy + cz * cz) + d0 + d1 + d2 + np.sqrt(sx * sx + sy * sy + sz * sz)
+    # | |L'^T v| - |L_G^T v| | <= |A' - A| / (|L'^T v| + |L_G^T v|) for the computed decomposition L'
+    lower = hv - slack * size - np.sqrt(resid) / np.sqrt(dmin2) - 4.0 * EPS * size
+    g0 = V[0, 0] * v0 + V[0, 1] * v1 + V[0, 2] * v2
+    g1 = V[1, 0] * v0 + V[1, 1] * v1 + V[1, 2] * v2
+    g2 = V[2, 0] * v0 + V[2, 1] * v1 + V[2, 2] * v2
+    return lower, g0, g1, g2
+
+
+@njit(cache=True, error_model="numpy")
+def penetrating_solve(c, r, L, S, k, tol, u_out, work):
+    """Certified ``min H`` of any two-ellipsoid pair (penetrating, touching or separated), or a refusal.
+
+    The best of the cheap starts (the centre line, the ellipsoids' axes, the kink points) is walked to
+    a stationary point ``u`` of ``H`` (:func:`_walk`, exact Newton); it is accepted when the witness
+    residual is below ``tol`` and :func:`inner_bound` proves ``min H >= H(u) - tol``. A failed bound
+    whose own minimiser is lower restarts the walk there.
+
+    Parameters
+    ----------
+    c, r, L, S, k, tol, u_out
+        As in :func:`separated_solve`.
+    work : array, shape (12, 3)
+        Work space; ``work[2, :k]`` holds the segments' multipliers on return.
+
+    Returns
+    -------
+    certified : bool
+    h : float
+        ``min H`` (``-distance``) when certified.
+    """
+    best = np.inf
+    s0, s1, s2 = 0.0, 0.0, 0.0
+    cn = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    if cn > 0.0:
+        s0, s1, s2 = -c[0] / cn, -c[1] / cn, -c[2] / cn
+        best = _h(c, r, L, S, k, s0, s1, s2)
+    for e in range(2):
+        for a in range(3):
+            v0, v1, v2 = _unit(L[e, 0, a], L[e, 1, a], L[e, 2, a])
+            for sg in (-1.0, 1.0):
+                hv = _h(c, r, L, S, k, sg * v0, sg * v1, sg * v2)
+                if hv < best:
+                    best = hv
+                    s0, s1, s2 = sg * v0, sg * v1, sg * v2
+    if k == 2:
+        n0 = S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]
+        n1 = S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]
+        n2 = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        if nn > 0.0:
+            for sg in (-1.0, 1.0):
+                hv = _h(c, r, L, S, k, sg * n0 / nn, sg * n1 / nn, sg * n2 / nn)
+                if hv < best:
+                    best = hv
+                    s0, s1, s2 = sg * n0 / nn, sg * n1 / nn, sg * n2 / nn
+    if not best < np.inf:
+        return False, best
+    for _ in range(MAX_DEEP_TRIES):
+        done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, s0, s1, s2, True, work)
+        if not done:
+            return False, best
+        h, witness, _xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
+        if not witness <= tol:
+            return False, h
+        lower, g0, g1, g2 = inner_bound(c, r, L, S, k, u0, u1, u2, work[3:12])
+        if lower >= h - tol:
+            u_out[0], u_out[1], u_out[2] = u0, u1, u2
+            return True, h
+        gn = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+        if not gn > 0.0:
+            return False, h
+        s0, s1, s2 = g0 / gn, g1 / gn, g2 / gn
+        if not _h(c, r, L, S, k, s0, s1, s2) < h - tol:
+            return False, h
+    return False, best
+
+
+@njit(cache=True, error_model="numpy")
+def fast_path_rows(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, tol, path):
+    """Which certified path takes each row of a packed two-ellipsoid batch (for counting fallbacks).
+
+    Parameters
+    ----------
+    cA, rA, RA, DA, sA, cB, rB, RB, DB, sB : arrays
+        As in :func:`separated_rows`.
+    tol : float
+        Relative tolerance of the certificates.
+    path : int array, shape (N,)
+        Written per row: 1 separated path, 2 penetrating path, 0 neither (the exhaustive search).
+    """
+    work = np.empty((WORK_ROWS, 3))
+    L = work[0:6].reshape((2, 3, 3))
+    c = work[6]
+    S = work[7:9]
+    u = work[9]
+    inner = work[10:22]
+    for i in range(path.shape[0]):
+        r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
+        ok, _h_sep, _gap = separated_solve(c, r, L, S, k, tol * scale, u, inner)
+        if ok:
+            path[i] = 1
+            continue
+        ok, _h_pen = penetrating_solve(c, r, L, S, k, tol * scale, u, inner)
+        path[i] = 2 if ok else 0
