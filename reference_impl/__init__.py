@@ -6,7 +6,15 @@ avoidance law and joining function (:mod:`reference_impl.avoidance`).
 """
 
 from . import paper
-from .distance import signed_distance
+from .distance import (
+    empty_result,
+    pack,
+    pack_posed,
+    pack_volumes,
+    signed_distance,
+    signed_distance_indexed,
+    signed_distance_packed,
+)
 from .result import DistanceResult
 from .shapes import PAIR_KINDS, Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 from .tolerance import tol
@@ -19,6 +27,12 @@ __all__ = [
     "Shape",
     "DistanceResult",
     "signed_distance",
+    "signed_distance_packed",
+    "signed_distance_indexed",
+    "pack",
+    "pack_posed",
+    "pack_volumes",
+    "empty_result",
     "paper",
     "tol",
     "PAIR_KINDS",

@@ -43,7 +43,8 @@ from ._kernels.pairs import N_COLUMNS, batch_signed_distance, pairs_indexed
 from .result import DistanceResult
 from .shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 
-__all__ = ["signed_distance", "signed_distance_packed", "signed_distance_indexed", "pack", "pack_volumes"]
+__all__ = ["signed_distance", "signed_distance_packed", "signed_distance_indexed", "pack", "pack_volumes",
+           "empty_result", "pack_posed"]
 
 
 def pack(shape: Shape) -> tuple[np.ndarray, ...]:
@@ -76,6 +77,48 @@ def pack(shape: Shape) -> tuple[np.ndarray, ...]:
         return (arrays["center"], np.zeros(n), np.ones(n, bool), R, arrays["semi_axes"],
                 arrays["half_length"][:, None] * R[:, :, 2])
     raise ValueError(f"signed_distance: unsupported shape type {type(shape).__name__}")
+
+
+def pack_posed(center, rotation, semi_axes, half_length, radius, elliptic, segment) -> tuple[np.ndarray, ...]:
+    """:func:`pack` of posed volumes given as arrays, for callers that pose a fixed set of volumes many times.
+
+    Parameters
+    ----------
+    center : array, shape (..., V, 3)
+        Centres (a capsule's: the midpoint of its axis), metres.
+    rotation : array, shape (..., V, 3, 3)
+        Orientations; an elliptical capsule's or capsule's segment lies along ``rotation[..., :, 2]``.
+    semi_axes : array, shape (V, 3) or (..., V, 3)
+        Semi-axes of the elliptic volumes, metres (ignored elsewhere).
+    half_length : array, shape (V,) or (..., V)
+        Half-length of each capsule's or elliptical capsule's segment, metres (ignored for the others).
+    radius : array, shape (V,) or (..., V)
+        Radius of the spheres and capsules, metres (ignored for elliptic volumes; NaN allowed there).
+    elliptic, segment : bool arrays, shape (V,)
+        Which volumes are ellipsoids or elliptical capsules, and which have a segment (capsules and
+        elliptical capsules).
+
+    Returns
+    -------
+    tuple of arrays
+        ``(center, ball_radius, has_ellipsoid, rotation, semi_axes, half_vector)`` with leading
+        dimensions ``(..., V)``, as :func:`pack` returns them (rows of a non-elliptic volume carry
+        its rotation and unit semi-axes, which the kernels do not read).
+    """
+    elliptic = np.asarray(elliptic, dtype=bool)
+    segment = np.asarray(segment, dtype=bool)
+    center = np.asarray(center, dtype=np.float64)
+    rotation = np.asarray(rotation, dtype=np.float64)
+    lead = center.shape[:-1]
+    if center.shape[-1:] != (3,) or rotation.shape != lead + (3, 3) or elliptic.shape != lead[-1:] \
+            or segment.shape != elliptic.shape:
+        raise ValueError(f"pack_posed: expected center (..., V, 3), rotation (..., V, 3, 3) and flags (V,), got "
+                         f"{center.shape}, {rotation.shape}, {elliptic.shape}, {segment.shape}")
+    half = np.where(segment[:, None], np.asarray(half_length, dtype=np.float64)[..., None] * rotation[..., :, 2], 0.0)
+    ball = np.where(elliptic, 0.0, np.nan_to_num(np.asarray(radius, dtype=np.float64)))
+    semi = np.where(elliptic[:, None], semi_axes, 1.0)
+    return (center, np.broadcast_to(ball, lead), np.broadcast_to(elliptic, lead), rotation,
+            np.broadcast_to(semi, lead + (3,)), half)
 
 
 def _broadcast_pair(A: Shape, B: Shape) -> tuple[Shape, Shape, bool]:
@@ -117,7 +160,36 @@ _ROUND = (Sphere, Capsule)
 _ELLIPTIC = (Ellipsoid, EllipticalCapsule)
 
 
-def signed_distance(A: Shape, B: Shape, *, parallel: bool = False) -> DistanceResult:
+def _check_out(out, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arrays of a caller's ``out=`` result, checked to be writeable float64 of the batch's shapes."""
+    if not isinstance(out, DistanceResult):
+        raise ValueError(f"signed_distance: out must be a DistanceResult, got {type(out).__name__}")
+    arrays = tuple(out)
+    for name, array, shape in zip(DistanceResult._fields, arrays, ((n,), (n, 3), (n, 3), (n, 3)), strict=True):
+        if not isinstance(array, np.ndarray) or array.dtype != np.float64 or array.shape != shape:
+            got = f"{array.dtype} {array.shape}" if isinstance(array, np.ndarray) else type(array).__name__
+            raise ValueError(f"signed_distance: out.{name} must be a float64 array of shape {shape}, got {got}")
+        if not (array.flags.writeable and array.flags.c_contiguous):
+            raise ValueError(f"signed_distance: out.{name} must be writeable and C-contiguous")
+    if any(np.may_share_memory(a, b) for i, a in enumerate(arrays) for b in arrays[i + 1:]):
+        raise ValueError("signed_distance: the arrays of out must not overlap")
+    return arrays
+
+
+def empty_result(n: int) -> DistanceResult:
+    """An uninitialised batch result of ``n`` pairs, for :func:`signed_distance`'s ``out=``.
+
+    Returns
+    -------
+    DistanceResult
+        ``distance`` (n,), ``point_a``, ``point_b``, ``normal`` (n, 3), float64 (metres).
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise ValueError(f"empty_result: n must be a non-negative integer, got {n!r}")
+    return DistanceResult(np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)))
+
+
+def signed_distance(A: Shape, B: Shape, *, parallel: bool = False, out: DistanceResult | None = None) -> DistanceResult:
     """Exact signed distance between two shapes or two equal-size batches.
 
     Parameters
@@ -127,19 +199,29 @@ def signed_distance(A: Shape, B: Shape, *, parallel: bool = False) -> DistanceRe
     parallel : bool
         Spread a batch over all cores (numba ``prange``; the first call compiles the parallel
         kernels). Results are identical to the single-threaded ones.
+    out : DistanceResult, optional
+        Arrays to write a batch's result into (``distance`` (N,), the others (N, 3), float64,
+        writeable, C-contiguous; e.g. from :func:`empty_result`), returned as the result. For
+        callers that repeat the call: fresh output arrays of a large batch cost about as much as
+        the capsule-capsule kernel itself (the first touch of their pages).
 
     Returns
     -------
     DistanceResult
-        ``distance`` (float or (N,)), ``point_a``, ``point_b``, ``normal`` ((3,) or (N, 3)).
+        ``distance`` (float or (N,)), ``point_a``, ``point_b``, ``normal`` ((3,) or (N, 3)), metres.
         ``distance < 0`` is minus the translational penetration depth.
     """
     A, B, batched = _broadcast_pair(A, B)
     n = len(A)
-    dist = np.empty(n)
-    pa = np.empty((n, 3))
-    pb = np.empty((n, 3))
-    normal = np.empty((n, 3))
+    if out is not None:
+        if not batched:
+            raise ValueError("signed_distance: out is for batches; a single pair returns fresh values")
+        dist, pa, pb, normal = _check_out(out, n)
+    else:
+        dist = np.empty(n)
+        pa = np.empty((n, 3))
+        pb = np.empty((n, 3))
+        normal = np.empty((n, 3))
     par = bool(parallel) and n > 1
     if isinstance(A, Sphere) and isinstance(B, Sphere):
         a, b = A.arrays(), B.arrays()
@@ -166,6 +248,8 @@ def signed_distance(A: Shape, B: Shape, *, parallel: bool = False) -> DistanceRe
         pB = [np.ascontiguousarray(x) for x in pack(B)]
         kernel = pairs.batch_signed_distance_parallel if par else batch_signed_distance
         kernel(*pA, *pB, dist, pa, pb, normal)
+    if out is not None:
+        return out
     if batched:
         return DistanceResult(dist, pa, pb, normal)
     return DistanceResult(float(dist[0]), pa[0], pb[0], normal[0])

@@ -42,13 +42,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._check import check_packed
 from ._kernels.paper_block import paper_ec_capsule_batch
 from ._kernels.paper_kernels import paper_capsule_batch
 from .distance import _broadcast_pair, _elliptic, _round
 from .result import DistanceResult
 from .shapes import Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 
-__all__ = ["signed_distance", "supports"]
+__all__ = ["signed_distance", "signed_distance_packed", "supports"]
 
 _ROUND = (Sphere, Capsule)
 _ELLIPTIC = (Ellipsoid, EllipticalCapsule)
@@ -98,3 +99,64 @@ def signed_distance(A: Shape, B: Shape) -> DistanceResult:
     if batched:
         return DistanceResult(dist, pa, pb, normal)
     return DistanceResult(float(dist[0]), pa[0], pb[0], normal[0])
+
+
+def signed_distance_packed(packed_a, packed_b) -> DistanceResult:
+    """The paper's signed distance of pre-packed batches of mixed kinds (see :func:`reference_impl.pack`).
+
+    The counterpart of :func:`reference_impl.signed_distance_packed` for callers that evaluate many
+    rows of trusted geometry: round rows (spheres, capsules) take eqs (1)-(4), rows with one ellipsoid
+    or elliptical capsule eqs (5)-(12). An elliptical capsule's half-length is the length of its
+    half-vector (which lies along its third axis, as :func:`reference_impl.pack` writes it).
+
+    Parameters
+    ----------
+    packed_a, packed_b : tuple of arrays
+        ``(center (N, 3), ball_radius (N,), has_ellipsoid (N,), rotation (N, 3, 3), semi_axes (N, 3),
+        half_vector (N, 3))``, lengths in metres.
+
+    Returns
+    -------
+    DistanceResult
+        Arrays of shape (N,) and (N, 3), metres.
+
+    Raises
+    ------
+    ValueError
+        Malformed arrays, mismatched lengths, or a row whose two volumes are both elliptic (the paper
+        defines no distance for it).
+    """
+    cA, rA, eA, RA, DA, sA = check_packed("packed_a", packed_a, rows=False)
+    cB, rB, eB, RB, DB, sB = check_packed("packed_b", packed_b, rows=False)
+    if len(cA) != len(cB):
+        raise ValueError(f"paper.signed_distance_packed: mismatched batch sizes (A has N={len(cA)}, B has N={len(cB)})")
+    both = eA & eB
+    if both.any():
+        raise ValueError(f"paper.signed_distance_packed: row {int(np.argmax(both))} pairs two elliptic volumes, "
+                         "which the paper does not define")
+    n = len(cA)
+    dist = np.empty(n)
+    pa = np.empty((n, 3))
+    pb = np.empty((n, 3))
+    normal = np.empty((n, 3))
+    rnd = ~eA & ~eB
+    if rnd.any():
+        out = [np.empty(int(rnd.sum()))] + [np.empty((int(rnd.sum()), 3)) for _ in range(3)]
+        paper_capsule_batch(cA[rnd] - sA[rnd], cA[rnd] + sA[rnd], rA[rnd], cB[rnd] - sB[rnd], cB[rnd] + sB[rnd],
+                            rB[rnd], *out)
+        dist[rnd], pa[rnd], pb[rnd], normal[rnd] = out
+    for first_elliptic, rows in ((True, eA), (False, eB)):
+        if not rows.any():
+            continue
+        m = int(rows.sum())
+        cE, RE, DE, sE, cR, rR, sR = (cA, RA, DA, sA, cB, rB, sB) if first_elliptic else (cB, RB, DB, sB, cA, rA, sA)
+        out = [np.empty(m)] + [np.empty((m, 3)) for _ in range(3)]
+        paper_ec_capsule_batch(cE[rows], RE[rows], DE[rows], np.linalg.norm(sE[rows], axis=1),
+                               cR[rows] - sR[rows], cR[rows] + sR[rows], rR[rows], *out)
+        d, p_ell, p_round, n_ell = out
+        dist[rows] = d
+        if first_elliptic:
+            pa[rows], pb[rows], normal[rows] = p_ell, p_round, n_ell
+        else:
+            pa[rows], pb[rows], normal[rows] = p_round, p_ell, -n_ell
+    return DistanceResult(dist, pa, pb, normal)

@@ -49,6 +49,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from reference_impl import pack_posed, signed_distance_packed
 from reference_impl.avoidance import (
     PAPER_FACTOR,
     PAPER_THRESHOLD_M,
@@ -57,6 +58,7 @@ from reference_impl.avoidance import (
     joining_angle,
     lever_ratio,
 )
+from reference_impl.paper import signed_distance_packed as paper_signed_distance_packed
 
 from .humanoid.volumes import volume_poses
 
@@ -212,15 +214,9 @@ class PairEvaluator:
         self._paper_mixed = ea ^ eb
 
     def _pack(self, poses):
-        """Kernel arrays (..., V, ...) of every volume: centre, ball radius, ellipsoid flag, R, D, half-vector."""
-        axis = poses.rotation[..., :, 2]
-        half = np.where((self._elliptic | self._is_capsule)[:, None], poses.half_length[:, None] * axis, 0.0)
-        radius = np.where(self._elliptic, 0.0, np.nan_to_num(poses.radius))
-        semi = np.where(self._elliptic[:, None], poses.semi_axes, self._ones)
-        lead = poses.center.shape[:-2]
-        return (poses.center, np.broadcast_to(radius, lead + radius.shape),
-                np.broadcast_to(self._elliptic, lead + self._elliptic.shape), poses.rotation,
-                np.broadcast_to(semi, lead + semi.shape), half)
+        """Kernel arrays (..., V, ...) of every volume (:func:`reference_impl.pack_posed`)."""
+        return pack_posed(poses.center, poses.rotation, poses.semi_axes, poses.half_length, poses.radius,
+                          self._elliptic, self._elliptic | self._is_capsule)
 
     def evaluate(self, poses, rows=None, exact: bool = False):
         """Distances of ``rows`` of ``model.pairs`` (default all) for the posture(s) in ``poses``.
@@ -233,8 +229,6 @@ class PairEvaluator:
             Witness points on the pair's first and second volume.
         n_first_to_second : array, shape (..., R, 3)
         """
-        from reference_impl.distance import signed_distance_packed
-
         rows = np.arange(len(self.model.pairs)) if rows is None else np.asarray(rows, dtype=np.int64)
         packed = self._pack(poses)
         lead = poses.center.shape[:-2]
@@ -252,43 +246,18 @@ class PairEvaluator:
 
     def _paper(self, poses, rows, d, p1, p2, n12, lead):
         """Replace the exact numbers by the paper's where the paper defines the pair."""
-        from reference_impl._kernels.paper_block import paper_ec_capsule_batch
-        from reference_impl._kernels.paper_kernels import paper_capsule_batch
-
         reps = int(np.prod(lead)) if lead else 1
-        tile = lambda mask: np.tile(mask, reps)  # noqa: E731
-        first, second = self.model.pairs[rows, 0], self.model.pairs[rows, 1]
-        a, b = poses.a, poses.b
-        radius = np.nan_to_num(poses.radius)
-        pick = lambda arr, idx: arr[..., idx, :].reshape(-1, 3)  # noqa: E731
-        pick1 = lambda arr, idx: np.broadcast_to(arr, lead + arr.shape)[..., idx].reshape(-1)  # noqa: E731
+        defined = self._paper_round[rows] | self._paper_mixed[rows]
+        sel = np.tile(defined, reps)
         d, p1, p2, n12 = d.copy(), p1.copy(), p2.copy(), n12.copy()
-        round_rows = tile(self._paper_round[rows])
-        if round_rows.any():
-            sub = self._paper_round[rows]
-            f, g = first[sub], second[sub]
-            out = [np.empty(int(round_rows.sum()))] + [np.empty((int(round_rows.sum()), 3)) for _ in range(3)]
-            paper_capsule_batch(pick(a, f), pick(b, f), pick1(radius, f), pick(a, g), pick(b, g), pick1(radius, g), *out)
-            d[round_rows], p1[round_rows], p2[round_rows], n12[round_rows] = out
-        mixed_rows = tile(self._paper_mixed[rows])
-        if mixed_rows.any():
-            sub = self._paper_mixed[rows]
-            f, g = first[sub], second[sub]
-            flip = self._elliptic[g]  # the elliptic volume goes first in the kernel
-            ell = np.where(flip, g, f)
-            rnd = np.where(flip, f, g)
-            m = int(mixed_rows.sum())
-            out = [np.empty(m)] + [np.empty((m, 3)) for _ in range(3)]
-            rot = poses.rotation[..., ell, :, :].reshape(-1, 3, 3)
-            paper_ec_capsule_batch(pick(poses.center, ell), np.ascontiguousarray(rot),
-                                   np.ascontiguousarray(np.broadcast_to(poses.semi_axes[ell], lead + (len(ell), 3)).reshape(-1, 3)),
-                                   pick1(poses.half_length, ell), pick(a, rnd), pick(b, rnd), pick1(radius, rnd), *out)
-            dd, pe, pr, ne = out
-            flip_all = tile(flip)
-            d[mixed_rows] = dd
-            p1[mixed_rows] = np.where(flip_all[:, None], pr, pe)
-            p2[mixed_rows] = np.where(flip_all[:, None], pe, pr)
-            n12[mixed_rows] = np.where(flip_all[:, None], -ne, ne)
+        if sel.any():
+            packed = self._pack(poses)
+            first, second = self.model.pairs[rows[defined], 0], self.model.pairs[rows[defined], 1]
+            axis = len(lead)
+            flat = lambda arrays, idx: [np.take(a, idx, axis=axis).reshape((-1,) + a.shape[axis + 1:])  # noqa: E731
+                                        for a in arrays]
+            res = paper_signed_distance_packed(flat(packed, first), flat(packed, second))
+            d[sel], p1[sel], p2[sel], n12[sel] = res.distance, res.point_a, res.point_b, res.normal
         return d, p1, p2, n12
 
 

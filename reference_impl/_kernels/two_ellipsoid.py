@@ -618,13 +618,12 @@ def _jacobi3(A, V):
 
 
 @njit(cache=True, error_model="numpy")
-def inner_bound(c, r, L, S, k, u0, u1, u2, work):
+def inner_bound(c, r, L, S, k, u0, u1, u2, rotate, work):
     """A lower bound of ``min H`` that is tight at the direction ``u``, and the direction of its minimum.
 
     For any orthogonal ``Q`` and unit ``b``, ``|L_0^T v| + |L_1^T v| + |s . v| >= |(L_0 + L_1 Q^T + s b^T)^T v|``
     (the triangle inequality), so ``H >= G = c.v + r + |L_G^T v| + |s_keep . v|``, the support function of
-    one ellipsoid and one segment: its global minimum is exact (:mod:`one_ellipsoid`). ``Q`` (a
-    reflection) and ``b`` make every folded term point the same way at ``u``, so ``G(u) = H(u)``; the
+    one ellipsoid and one segment: its global minimum is exact (:mod:`one_ellipsoid`). ``Q`` and ``b`` make every folded term point the same way at ``u``, so ``G(u) = H(u)``; the
     segment nearest its kink circle at ``u`` is kept out of the fold (a kink folded in loses the bound
     at first order).
 
@@ -634,6 +633,9 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, work):
         As in :func:`separated_solve`.
     u0, u1, u2 : float
         The unit direction the bound is tight at.
+    rotate : bool
+        ``Q`` the rotation about ``a x b`` taking ``a = L_1^T u / |L_1^T u|`` to ``b = L_0^T u / |L_0^T u|``;
+        else the reflection (two inner bodies: where one is too thin the other often is not).
     work : array, shape (9, 3)
 
     Returns
@@ -660,15 +662,45 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, work):
             y2, z2 = ym, zm
     b0, b1, b2 = _unit(y0, y1, y2)
     a0, a1, a2 = _unit(z0, z1, z2)
-    w0, w1, w2 = a0 - b0, a1 - b1, a2 - b2
-    ww = w0 * w0 + w1 * w1 + w2 * w2
-    inv = 2.0 / ww if ww > 0.0 else 0.0
-    for i in range(3):
-        # (L_1 Q^T)[i, m] = sum_n L_1[i, n] Q[m, n], Q = I - 2 w w^T / |w|^2
-        lw = (L[1, i, 0] * w0 + L[1, i, 1] * w1 + L[1, i, 2] * w2) * inv
-        LG[i, 0] = L[0, i, 0] + L[1, i, 0] - lw * w0
-        LG[i, 1] = L[0, i, 1] + L[1, i, 1] - lw * w1
-        LG[i, 2] = L[0, i, 2] + L[1, i, 2] - lw * w2
+    cth = a0 * b0 + a1 * b1 + a2 * b2
+    if rotate and cth > -0.5:
+        # Q: the rotation taking a to b about a x b, Q = I + [v]_x + [v]_x^2 / (1 + a.b)
+        v0, v1, v2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        f = 1.0 / (1.0 + cth)
+        for m in range(3):
+            for n in range(3):
+                K = 0.0
+                if m == 0 and n == 1:
+                    K = -v2
+                elif m == 0 and n == 2:
+                    K = v1
+                elif m == 1 and n == 0:
+                    K = v2
+                elif m == 1 and n == 2:
+                    K = -v0
+                elif m == 2 and n == 0:
+                    K = -v1
+                elif m == 2 and n == 1:
+                    K = v0
+                vm = v0 if m == 0 else (v1 if m == 1 else v2)
+                vn = v0 if n == 0 else (v1 if n == 1 else v2)
+                # [v]_x^2 = v v^T - |v|^2 I
+                K2 = vm * vn - (v0 * v0 + v1 * v1 + v2 * v2 if m == n else 0.0)
+                A[m, n] = (1.0 if m == n else 0.0) + K + K2 * f
+        for i in range(3):
+            for m in range(3):
+                LG[i, m] = L[0, i, m] + L[1, i, 0] * A[m, 0] + L[1, i, 1] * A[m, 1] + L[1, i, 2] * A[m, 2]
+    else:
+        # Q: the Householder reflection taking a to b, Q = I - 2 w w^T / |w|^2, w = a - b
+        w0, w1, w2 = a0 - b0, a1 - b1, a2 - b2
+        ww = w0 * w0 + w1 * w1 + w2 * w2
+        inv = 2.0 / ww if ww > 0.0 else 0.0
+        for i in range(3):
+            # (L_1 Q^T)[i, m] = sum_n L_1[i, n] Q[m, n]
+            lw = (L[1, i, 0] * w0 + L[1, i, 1] * w1 + L[1, i, 2] * w2) * inv
+            LG[i, 0] = L[0, i, 0] + L[1, i, 0] - lw * w0
+            LG[i, 1] = L[0, i, 1] + L[1, i, 1] - lw * w1
+            LG[i, 2] = L[0, i, 2] + L[1, i, 2] - lw * w2
     keep = -1
     least = np.inf
     for j in range(k):
@@ -781,7 +813,11 @@ def penetrating_solve(c, r, L, S, k, tol, u_out, work):
         h, witness, _xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
         if not witness <= tol:
             return False, h
-        lower, g0, g1, g2 = inner_bound(c, r, L, S, k, u0, u1, u2, work[3:12])
+        lower, g0, g1, g2 = inner_bound(c, r, L, S, k, u0, u1, u2, False, work[3:12])
+        if not lower >= h - tol:
+            lower2, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, True, work[3:12])
+            if lower2 >= h - tol or lower2 > lower:
+                lower, g0, g1, g2 = lower2, q0, q1, q2
         if lower >= h - tol:
             u_out[0], u_out[1], u_out[2] = u0, u1, u2
             return True, h

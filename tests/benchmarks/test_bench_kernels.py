@@ -10,6 +10,7 @@ groups.
 """
 
 import os
+import time
 
 import numpy as np
 import pytest
@@ -179,3 +180,41 @@ def test_posture_one_call(benchmark, posture):
                                 coal_ns_per_call=peer * 1e3 / len(ia),
                                 coal_us_per_posture=peer, ratio_to_coal=us_min / peer, speedup_vs_coal=peer / us_min,
                                 pair_kinds=kinds, coal_geometry="primitives; elliptical capsules as Convex (fine)")
+
+
+# -- the public batch call against its own kernel -------------------------------------------------
+
+
+@pytest.mark.parametrize("reuse", ["out", "fresh"])
+def test_public_capsule_call(benchmark, pair_batches, reuse):
+    """``signed_distance(Capsule batch, Capsule batch)`` from outside, next to its kernel on the same
+    arrays in the same run (``ratio_to_kernel``): with ``out=`` (a result reused across calls) and with
+    fresh output arrays (between rounds the allocator may hand back pages already touched; a first
+    call in a process also pays for touching them, ``first_call_ns_per_pair``)."""
+    from reference_impl._kernels.segments import capsule_capsule_batch
+
+    A, B = pair_batches("capsule", "capsule", BATCH)
+    out = ri.empty_result(BATCH)
+    ri.signed_distance(A[:4], B[:4])
+    a, b = A.arrays(), B.arrays()
+    args = (a["a"], a["b"], a["radius"], b["a"], b["b"], b["radius"], *out)
+    t0 = time.perf_counter()
+    ri.signed_distance(A, B)  # fresh pages: nothing of this size was allocated before in this test
+    first = (time.perf_counter() - t0) / BATCH * 1e9
+    kernel = []
+    for _ in range(ROUNDS_CHEAP):
+        t0 = time.perf_counter()
+        capsule_capsule_batch(*args)
+        kernel.append(time.perf_counter() - t0)
+    benchmark.group = f"public capsule-capsule call, {reuse}"
+    if reuse == "out":
+        res = benchmark.pedantic(ri.signed_distance, args=(A, B), kwargs={"out": out}, rounds=ROUNDS_CHEAP,
+                                 iterations=1, warmup_rounds=1)
+        assert res is out
+    else:
+        res = benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=ROUNDS_CHEAP, iterations=1)
+    assert np.array_equal(res.distance, ri.signed_distance(A, B).distance)
+    _record(benchmark, BATCH, A, B)
+    kernel_ns = min(kernel) / BATCH * 1e9
+    benchmark.extra_info.update(kernel_ns_per_pair=kernel_ns, first_call_ns_per_pair=first,
+                                ratio_to_kernel=benchmark.extra_info["ns_per_pair_min"] / kernel_ns)
