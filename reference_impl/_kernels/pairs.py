@@ -24,8 +24,8 @@ import numpy as np
 from numba import njit, prange
 
 from .one_ellipsoid import ec_round_pair
-from .segments import capsule_capsule, capsule_pair
-from .support import CERTIFICATE_TOL, minimize_one_ellipsoid, minimize_two_ellipsoids
+from .segments import capsule_pair
+from .support import CERTIFICATE_TOL, minimize_two_ellipsoids
 from .two_ellipsoid import WORK_ROWS, separated_row
 from .vec import clamp, dot3, norm3
 
@@ -83,18 +83,19 @@ def _solve_face(rho, v, nv, t):
 
 
 @njit(cache=True)
-def pair_signed_distance(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, pa, pb, normal):
-    """Exact signed distance of two packed primitives.
+def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal):
+    """Exact signed distance of two packed primitives that both have an ellipsoid part
+    (:func:`support.minimize_two_ellipsoids`).
 
     Parameters
     ----------
     cA, sA : array, shape (3,)
-        Centre and segment half-vector (zero for none) of A.
+        Centre and segment half-vector (zero for none) of A, metres.
     rA : float
         Ball radius of A (0 for none).
-    eA : bool
-        Whether A has an ellipsoid part, with rotation ``RA`` (3, 3) and semi-axes ``DA`` (3,).
-    cB, rB, eB, RB, DB, sB
+    RA, DA : array, shape (3, 3) and (3,)
+        Rotation and semi-axes of A's ellipsoid.
+    cB, rB, RB, DB, sB
         The same for B.
     pa, pb, normal : array, shape (3,)
         Output witness points and normal.
@@ -105,8 +106,6 @@ def pair_signed_distance(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, pa, pb,
     """
     lenA = norm3(sA)
     lenB = norm3(sB)
-    if not eA and not eB:
-        return capsule_capsule(cA - sA, cA + sA, rA, cB - sB, cB + sB, rB, pa, pb, normal)
     c = cA - cB
     r = rA + rB
     S = np.zeros((2, 3))
@@ -118,32 +117,25 @@ def pair_signed_distance(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, pa, pb,
         S[k] = -sB
         k += 1
     u = np.empty(3)
-    if eA and eB:
-        R2 = np.empty((2, 3, 3))
-        D2 = np.empty((2, 3))
-        R2[0] = RA
-        R2[1] = RB
-        D2[0] = DA
-        D2[1] = DB
-        h = minimize_two_ellipsoids(c, r, R2, D2, S, k, u)
-    elif eA:
-        h = minimize_one_ellipsoid(c, r, RA, DA, S, k, u)
-    else:
-        h = minimize_one_ellipsoid(c, r, RB, DB, S, k, u)
+    R2 = np.empty((2, 3, 3))
+    D2 = np.empty((2, 3))
+    R2[0] = RA
+    R2[1] = RB
+    D2[0] = DA
+    D2[1] = DB
+    h = minimize_two_ellipsoids(c, r, R2, D2, S, k, u)
     # Support points with the segment terms left out where u is perpendicular to the segment.
     neg = -u
     for i in range(3):
         pa[i] = cA[i] + rA * u[i]
         pb[i] = cB[i] - rB * u[i]
     tmp = np.empty(3)
-    if eA:
-        _ellipsoid_support(cA, RA, DA, u, tmp)
-        for i in range(3):
-            pa[i] += tmp[i] - cA[i]
-    if eB:
-        _ellipsoid_support(cB, RB, DB, neg, tmp)
-        for i in range(3):
-            pb[i] += tmp[i] - cB[i]
+    _ellipsoid_support(cA, RA, DA, u, tmp)
+    for i in range(3):
+        pa[i] += tmp[i] - cA[i]
+    _ellipsoid_support(cB, RB, DB, neg, tmp)
+    for i in range(3):
+        pb[i] += tmp[i] - cB[i]
     V = np.empty((2, 3))
     owner = np.empty(2, dtype=np.int64)
     nv = 0
@@ -215,8 +207,8 @@ def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i
         # Two ellipsoids: the certified fast path for separated pairs, else the exhaustive search.
         if not separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, CERTIFICATE_TOL, dist, pa, pb, normal,
                              work):
-            dist[i] = pair_signed_distance(cA[i], rA[i], eA[i], RA[i], DA[i], sA[i], cB[i], rB[i], eB[i], RB[i],
-                                           DB[i], sB[i], pa[i], pb[i], normal[i])
+            dist[i] = two_ellipsoid_pair(cA[i], rA[i], RA[i], DA[i], sA[i], cB[i], rB[i], RB[i], DB[i], sB[i],
+                                         pa[i], pb[i], normal[i])
         return
     dist[i] = d
     normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
@@ -230,7 +222,7 @@ def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i
 
 @njit(cache=True, error_model="numpy")
 def batch_signed_distance(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal):
-    """:func:`pair_signed_distance` over a packed batch of N pairs of any (mixed) types.
+    """Exact signed distance over a packed batch of N pairs of any (mixed) types.
 
     Rows without an ellipsoid go to the segment kernel, rows with one to :mod:`one_ellipsoid`,
     rows with two to the certified fast path of :mod:`two_ellipsoid` (separated pairs) or else to the
@@ -319,9 +311,9 @@ def pairs_indexed(V, ia, ib, out):
             pa = out[k, 4:7]
             pb = out[k, 7:10]
             nr = out[k, 1:4]
-            out[k, 0] = pair_signed_distance(
-                V[i, 0:3], V[i, 3], True, V[i, 5:14].reshape((3, 3)), V[i, 14:17], V[i, 17:20],
-                V[j, 0:3], V[j, 3], True, V[j, 5:14].reshape((3, 3)), V[j, 14:17], V[j, 17:20], pa, pb, nr)
+            out[k, 0] = two_ellipsoid_pair(
+                V[i, 0:3], V[i, 3], V[i, 5:14].reshape((3, 3)), V[i, 14:17], V[i, 17:20],
+                V[j, 0:3], V[j, 3], V[j, 5:14].reshape((3, 3)), V[j, 14:17], V[j, 17:20], pa, pb, nr)
             continue
         out[k, 0] = d
         out[k, 1], out[k, 2], out[k, 3] = nx, ny, nz

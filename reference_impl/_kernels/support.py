@@ -1,39 +1,16 @@
-"""Exact signed distance of convex pairs through the support-function identity.
+"""Exact signed distance of the pairs with two ellipsoidal volumes through the support-function identity.
 
 For convex A and B, ``sd(A, B) = -min_{|u| = 1} H(u)`` with ``H = h_A(u) + h_B(-u)``, the support
-function of the Minkowski difference ``M = A (+) (-B)``. Every pair in the body model makes ``M`` a
-sum of one point, one ball, up to two ellipsoids and up to two segments:
+function of the Minkowski difference ``M``; with two ellipsoids (ellipsoid-ellipsoid,
+ellipsoid-elliptical capsule, elliptical capsule pairs)
 
-    H(u) = c.u + r + sum_i |L_i^T u| + sum_j |s_j . u|,     L_i = R_i diag(semi_axes_i).
+    H(u) = c.u + r + |L_0^T u| + |L_1^T u| + sum_j |s_j . u|,     L_i = R_i diag(semi_axes_i).
 
-``H`` is smooth except on the great circles ``s_j . u = 0`` (where a segment's support switches
-ends), and the minimiser very often lies exactly on such a circle (an arm beside the torso). The
-sphere of directions is therefore split into strata, and every critical point of ``H`` in each
-stratum is enumerated:
-
-* open regions (fixed signs of ``s_j . u``): ``H`` is the support function of the single body
-  ``c_sigma + E (+) ...``; with one ellipsoid its critical directions are the normals at the feet of
-  every normal from the origin to the translated ellipsoid, all found by :mod:`normal_feet`;
-* kink circles ``s_j . u = 0``: ``H`` restricted to the circle is the support function of the
-  projection onto the plane perpendicular to ``s_j``, a 2-D ellipse per sign of the other segment,
-  whose critical directions are the feet of normals to that ellipse;
-* intersections of two kink circles: the two directions ``+-(s_1 x s_2)/|s_1 x s_2|``.
-
-Each candidate is a unit direction at which the *true* ``H`` is evaluated, so a candidate from a
-stratum it does not belong to can only be larger than the minimum; the minimum over all candidates
-is the global minimum because the global minimiser is a critical point of its own stratum.
-This makes the one-ellipsoid pairs (ellipsoid or elliptical capsule against sphere or capsule)
-exact without any starting guess.
-
-With two ellipsoids (ellipsoid-ellipsoid, ellipsoid-elliptical capsule, elliptical capsule pairs)
-the regions' functions are support functions of a sum of two ellipsoids, which has no secular
-equation. A few cheap starts (the centre line, the ellipsoids' axes, the kink points) are polished by
-a safeguarded Riemannian Newton iteration in every region and along nearby kink circles; then the
-branch and bound of :mod:`branch_bound` certifies the global minimum to ``1e-12`` times the size of
-the pair (penetrating bodies make ``H`` non-convex on the sphere, so a local search alone can end in
-a local minimum), and the certified direction is polished and settled by Newton steps in its basin,
-so that the witness points satisfy ``point_b - point_a = distance * normal`` to rounding. The Newton
-step leaves out flat directions of the Hessian (a ring of minima on a body of revolution).
+The certified paths of :mod:`two_ellipsoid` solve most pairs; the rest go to the exhaustive search
+here: cheap starts polished by Riemannian Newton steps, the branch and bound of :mod:`branch_bound`
+(the global minimum to ``1e-12`` times the size of the pair), then Newton in the certified basin so
+that ``point_b - point_a = distance * normal`` holds to rounding. Pairs with one ellipsoid are solved
+by :func:`one_ellipsoid.ec_round_pair` and its block version (see ``docs/kernels.md``).
 """
 
 from __future__ import annotations
@@ -43,7 +20,6 @@ from numba import njit
 
 from .branch_bound import branch_and_bound
 from .h_value import support_value
-from .normal_feet import MAX_FEET, normal_feet
 from .two_ellipsoid import penetrating_solve, separated_solve
 from .vec import cross3, dot3, norm3
 
@@ -111,115 +87,6 @@ def _sym2_eig(a, b, d, V, lam):
     nrm = np.sqrt(x * x + y * y)
     V[0, 0], V[1, 0] = x / nrm, y / nrm
     V[0, 1], V[1, 1] = -V[1, 0], V[0, 0]
-
-
-@njit(cache=True)
-def _region_feet_one(c, r, L, R, D, S, k, sigma_mask, best, ubest, feet):
-    """Critical directions of the region with signs ``sigma_mask`` (one ellipsoid)."""
-    cs = c.copy()
-    for j in range(k):
-        sg = 1.0 if (sigma_mask >> j) & 1 == 0 else -1.0
-        for i in range(3):
-            cs[i] += sg * S[j, i]
-    y = np.empty(3)
-    for a in range(3):
-        y[a] = -(R[0, a] * cs[0] + R[1, a] * cs[1] + R[2, a] * cs[2])
-    m = normal_feet(D, y, feet)
-    u = np.empty(3)
-    Lb = np.empty((2, 3, 3))
-    Lb[0] = L
-    for q in range(m):
-        for i in range(3):
-            u[i] = R[i, 0] * feet[q, 0] + R[i, 1] * feet[q, 1] + R[i, 2] * feet[q, 2]
-        best = _consider(u, c, r, Lb, 1, S, k, best, ubest)
-    return best
-
-
-@njit(cache=True)
-def _circle_feet_one(c, r, L, S, k, j, best, ubest, feet2):
-    """Critical directions on the kink circle of segment ``j`` (one ellipsoid)."""
-    e1 = np.empty(3)
-    e2 = np.empty(3)
-    other = 1 - j
-    if k == 2:
-        w = np.empty(3)
-        cross3(S[0], S[1], w)
-        _plane_basis(S[j], w, e1, e2)
-    else:
-        _plane_basis(S[j], c, e1, e2)
-    # B = [e1 e2]^T L  (2 x 3); projected ellipse shape B B^T
-    B = np.empty((2, 3))
-    for col in range(3):
-        B[0, col] = e1[0] * L[0, col] + e1[1] * L[1, col] + e1[2] * L[2, col]
-        B[1, col] = e2[0] * L[0, col] + e2[1] * L[1, col] + e2[2] * L[2, col]
-    a = dot3(B[0], B[0])
-    b = dot3(B[0], B[1])
-    d = dot3(B[1], B[1])
-    V = np.empty((2, 2))
-    lam = np.empty(2)
-    _sym2_eig(a, b, d, V, lam)
-    e = np.empty(2)
-    e[0] = np.sqrt(max(lam[0], 1e-300))
-    e[1] = np.sqrt(max(lam[1], 1e-300))
-    Lb = np.empty((2, 3, 3))
-    Lb[0] = L
-    nsig = 2 if k == 2 else 1
-    y2 = np.empty(2)
-    u = np.empty(3)
-    for sg_i in range(nsig):
-        cs = c.copy()
-        if k == 2:
-            sg = 1.0 if sg_i == 0 else -1.0
-            for i in range(3):
-                cs[i] += sg * S[other, i]
-        p0 = -dot3(e1, cs)
-        p1 = -dot3(e2, cs)
-        y2[0] = V[0, 0] * p0 + V[1, 0] * p1
-        y2[1] = V[0, 1] * p0 + V[1, 1] * p1
-        m = normal_feet(e, y2, feet2)
-        for q in range(m):
-            v0 = V[0, 0] * feet2[q, 0] + V[0, 1] * feet2[q, 1]
-            v1 = V[1, 0] * feet2[q, 0] + V[1, 1] * feet2[q, 1]
-            for i in range(3):
-                u[i] = v0 * e1[i] + v1 * e2[i]
-            best = _consider(u, c, r, Lb, 1, S, k, best, ubest)
-    return best
-
-
-@njit(cache=True)
-def minimize_one_ellipsoid(c, r, R, D, S, k, ubest):
-    """Global minimum of ``H`` over unit directions for ``ne = 1``.
-
-    Parameters
-    ----------
-    c : array, shape (3,)
-    r : float
-    R : array, shape (3, 3)
-    D : array, shape (3,)
-        The ellipsoid's rotation and semi-axes.
-    S : array, shape (2, 3)
-    k : int
-    ubest : array, shape (3,)
-        Written with the minimising direction.
-
-    Returns
-    -------
-    hmin : float
-    """
-    L = np.empty((3, 3))
-    for i in range(3):
-        for a in range(3):
-            L[i, a] = R[i, a] * D[a]
-    best = np.inf
-    feet = np.empty((MAX_FEET, 3))
-    for mask in range(1 << k):
-        best = _region_feet_one(c, r, L, R, D, S, k, mask, best, ubest, feet)
-    feet2 = np.empty((MAX_FEET, 2))
-    for j in range(k):
-        best = _circle_feet_one(c, r, L, S, k, j, best, ubest, feet2)
-    if k == 2:
-        best = _kink_points(c, r, L.reshape((1, 3, 3)), 1, S, best, ubest)
-    return best
 
 
 @njit(cache=True)
