@@ -1,14 +1,17 @@
-"""The certified fast path of the two-ellipsoid pairs (``reference_impl._kernels.two_ellipsoid``).
+"""The certified fast paths of the two-ellipsoid pairs (``reference_impl._kernels.two_ellipsoid``).
 
-Separated pairs are solved by Newton steps and accepted on a duality-gap certificate; everything
-else falls back to the exhaustive search. Checked here:
+Separated pairs are solved by Newton steps and accepted on a duality-gap certificate; penetrating
+and touching pairs by an exact Newton walk accepted on the lower bound of an inner one-ellipsoid
+body; everything else falls back to the exhaustive search. Checked here:
 
 - adversarial families (concentric, nearly touching, flat 20:1, needles 1:50, nested, equal shapes
   rotated by small angles, bodies of revolution with rings of minima) against the oracle through
   the public call, in both argument orders;
 - the fast path certifies every separated pair of those families and of the seeded pair sets, and
   agrees with the exhaustive search run on the same pairs (the fallback forced);
-- it refuses every penetrating pair, and a certificate it cannot meet (negative tolerance).
+- it refuses every penetrating pair, and a certificate it cannot meet (negative tolerance);
+- the penetrating path agrees with the exhaustive search on the same families (plus barely
+  overlapping pairs) and the seeded sets, and which path answers each category (``fallback_counts``).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from test_oracle_agreement import check_against_oracle
 
 import reference_impl as ri
 from reference_impl._kernels.support import CERTIFICATE_TOL, search_two_ellipsoids
-from reference_impl._kernels.two_ellipsoid import separated_rows
+from reference_impl._kernels.two_ellipsoid import fast_path_rows, separated_rows
 from reference_impl.distance import pack
 
 TWO_ELLIPSOID_KINDS = [("ellipsoid", "ellipsoid"), ("ellipsoid", "elliptical_capsule"),
@@ -200,3 +203,80 @@ def test_subnormal_half_length_is_no_segment_for_the_witnesses():
         res = ri.signed_distance(X, Y)
         assert abs(res.distance - 0.0625) <= 1e-15
         assert np.linalg.norm(res.point_b - res.point_a - res.distance * res.normal) <= 1e-15
+
+
+PATHS = ("exhaustive", "separated", "penetrating")
+
+
+def paths(A, B) -> np.ndarray:
+    """Per row, the index in :data:`PATHS` of the solver that answers it in the public call."""
+    pA = [np.ascontiguousarray(x) for x in pack(A)]
+    pB = [np.ascontiguousarray(x) for x in pack(B)]
+    path = np.zeros(len(A), np.int64)
+    fast_path_rows(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], CERTIFICATE_TOL, path)
+    return path
+
+
+def fallback_counts(kinds, n=DEFAULT_N, seed=DEFAULT_SEED) -> dict[str, dict[str, int]]:
+    """``{category: {path: rows}}`` on the seeded pair sets of one pair type (both argument orders)."""
+    counts = {}
+    for category in CATEGORIES:
+        ps = cached_pairs(*kinds, category, n, seed)
+        path = np.concatenate([paths(ps.A, ps.B), paths(ps.B, ps.A)])
+        counts[category] = {name: int((path == k).sum()) for k, name in enumerate(PATHS)}
+    return counts
+
+
+def _pairs_under_test(kinds, rng):
+    """The adversarial families, the nearly touching ones on both sides of contact, and the seeded sets."""
+    families = adversarial(*kinds, rng)
+    A, B = families["flat_and_needle"]
+    gaps = 10.0 ** rng.uniform(-10, -6, len(A))
+    families["nearly_touching"] = (A, _nearly_touching(A, B, gaps))
+    families["barely_overlapping"] = (A, _nearly_touching(A, B, -gaps))
+    for category in CATEGORIES:
+        ps = cached_pairs(*kinds, category, DEFAULT_N, DEFAULT_SEED)
+        families[category] = (ps.A, ps.B)
+    return families
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_penetrating_path_agrees_with_the_search(kinds):
+    """Every row the penetrating (and touching) path certifies gives the exhaustive search's distance,
+    and witness points with ``point_b - point_a = distance * normal``, in both argument orders; rows it
+    refuses are answered by the search itself."""
+    rng = np.random.default_rng([7, *map(len, kinds)])
+    failures = []
+    used = 0
+    for name, (A0, B0) in _pairs_under_test(kinds, rng).items():
+        for A, B, label in ((A0, B0, name), (B0, A0, name + " (B, A)")):
+            path = paths(A, B)
+            rows = np.nonzero(path == 2)[0]
+            used += len(rows)
+            if not len(rows):
+                continue
+            A, B = A[rows], B[rows]
+            res = ri.signed_distance(A, B)
+            pA = [np.ascontiguousarray(x) for x in pack(A)]
+            pB = [np.ascontiguousarray(x) for x in pack(B)]
+            err = np.abs(res.distance - _search(pA, pB))
+            if err.max() > 1e-11:
+                failures.append(f"{label}: penetrating path and exhaustive search differ by {err.max():.3g} m")
+            resid = np.linalg.norm(res.point_b - res.point_a - res.distance[:, None] * res.normal, axis=1)
+            if resid.max() > 1e-11:
+                failures.append(f"{label}: witness residual {resid.max():.3g} m")
+            if np.abs(np.linalg.norm(res.normal, axis=1) - 1.0).max() > 1e-12:
+                failures.append(f"{label}: normal not unit")
+    assert used > 0, "the penetrating path certified no row at all"
+    assert not failures, "\n".join(failures)
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_paths_by_category(kinds):
+    """Far and near pairs take the separated path; overlapping rows never do (the separated
+    certificate needs ``H(u) < 0``); every row is answered by exactly one path."""
+    counts = fallback_counts(kinds)
+    for category, row in counts.items():
+        assert sum(row.values()) == 2 * DEFAULT_N, (category, row)
+    assert counts["far"]["separated"] == counts["near"]["separated"] == 2 * DEFAULT_N, counts
+    assert counts["shallow"]["separated"] == counts["deep"]["separated"] == 0, counts
