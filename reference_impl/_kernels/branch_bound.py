@@ -35,20 +35,21 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..tolerance import tol
 from .h_value import support_value
 from .vec import dot3, norm3
 
 #: Cube-face cells per side at the start (6 * 4 * 4 = 96 cells of angular radius < 0.4 rad).
 START_CELLS = 4
 #: Cells smaller than this (cube-face units, ~ angular size) are not split further.
-MIN_SIZE = 1e-12
+MIN_SIZE = tol.cell_size
 #: Cells examined before the search gives up certifying (a pathological, degenerate pair).
 MAX_CELLS = 50_000
 #: Open cells held at most.
 HEAP_CAPACITY = 1 << 15
 #: Slack of the cap and half-space feasibility tests (relative chord, absolute sine).
-CHORD_SLACK = 1e-9
-PLANE_SLACK = 1e-13
+CHORD_SLACK = tol.chord_slack
+PLANE_SLACK = tol.plane_slack
 
 
 @njit(cache=True, inline="always")

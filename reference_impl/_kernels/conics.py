@@ -40,10 +40,12 @@ import math
 import numpy as np
 from numba import njit
 
+from ..tolerance import tol
+
 #: Newton iterations before giving up (never reached in tests; convergence takes 2-4).
 MAX_NEWTON = 80
 #: Point coordinates below this fraction of the largest semi-axis are treated as zero.
-TINY = 1e-150
+TINY = tol.tiny_coordinate
 
 
 @njit(cache=True, inline="always")

@@ -45,19 +45,20 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..tolerance import tol
 from .conics import TINY, closest2, closest3, hard_point2, hard_point3, second_min2, second_min3
 from .segments import perpendicular_unit, segment_params
 
 #: Duality gap accepted by the certificate, relative to the size of the pair.
-GAP_TOL = 1e-14
+GAP_TOL = tol.certificate_one
 #: Active-set steps before the fast path gives up.
 MAX_WALK = 8
 #: A segment counts as perpendicular to the optimal direction below this relative cosine.
-FACE_COSINE = 1e-7
+FACE_COSINE = tol.kink
 #: Machine epsilon.
 EPS = 2.220446049250313e-16
 #: Segments shorter than this fraction of the largest semi-axis count as points.
-TINY_SEGMENT = 1e-140
+TINY_SEGMENT = tol.tiny_segment
 
 
 @njit(cache=True, inline="always", error_model="numpy")

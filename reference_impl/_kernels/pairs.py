@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..tolerance import tol
 from .one_ellipsoid import ec_round_pair
 from .segments import capsule_pair
 from .support import CERTIFICATE_TOL, minimize_two_ellipsoids
@@ -30,7 +31,7 @@ from .two_ellipsoid import WORK_ROWS, separated_row
 from .vec import clamp, dot3, norm3
 
 #: A segment counts as perpendicular to the optimal direction below this relative cosine.
-FACE_COSINE = 1e-7
+FACE_COSINE = tol.kink
 
 
 @njit(cache=True)

@@ -14,13 +14,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..tolerance import tol
 from .conics import closest2, closest3
 from .segments import perpendicular_unit
 
 #: Below this ``n.n / (l_p^2 l_q^2)`` the common normal of eqs (2)-(3) is undefined (parallel axes).
-PARALLEL = 1e-12
+PARALLEL = tol.paper_parallel
 #: Below this ``alpha * min(a, b)^2`` the turning point of eq (8) is undefined (limb along the axis).
-ALPHA_ZERO = 1e-12
+ALPHA_ZERO = tol.paper_alpha
 
 
 @njit(cache=True, inline="always", error_model="numpy")

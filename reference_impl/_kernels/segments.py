@@ -14,8 +14,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..tolerance import tol
+
 #: Below this ``sin^2`` of the angle between the axes the near-parallel formulation is used.
-NEAR_PARALLEL = 1e-2
+NEAR_PARALLEL = tol.near_parallel
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -170,9 +172,9 @@ def any_perpendicular(v, out):
 
 
 #: Closest points nearer than this (relative to the shapes' size) carry no usable direction.
-CONTACT_RELATIVE = 1e-10
+CONTACT_RELATIVE = tol.contact
 #: Below this relative distance the direction of the closest points is cleaned (see _contact_normal).
-CLEAN_RELATIVE = 1e-4
+CLEAN_RELATIVE = tol.clean_contact
 
 
 @njit(cache=True, inline="always", error_model="numpy")

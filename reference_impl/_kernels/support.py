@@ -18,15 +18,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..tolerance import tol
 from .branch_bound import branch_and_bound
 from .h_value import support_value
 from .two_ellipsoid import penetrating_solve, separated_solve
 from .vec import cross3, dot3, norm3
 
 #: Tolerance of the two-ellipsoid global certificate, relative to the size of the pair.
-CERTIFICATE_TOL = 1e-12
+CERTIFICATE_TOL = tol.certificate_two
 #: The polish searches a kink circle when the direction is within this angle (rad) of it.
-KINK_POLISH_SINE = 1e-3
+KINK_POLISH_SINE = tol.kink_polish
 
 
 @njit(cache=True)

@@ -40,6 +40,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..tolerance import tol
 from .one_ellipsoid import EPS, GAP_TOL, exhaustive_solve, fast_solve
 from .segments import perpendicular_unit
 
@@ -52,14 +53,14 @@ MIN_WARM = 1
 MAX_WARM = 24
 #: A Newton step shorter than this (rad) ends the iteration in its stratum: the next one would be
 #: below rounding (quadratic convergence).
-STEP_TOL = 1e-9
+STEP_TOL = tol.newton_step
 #: Largest step (rad) taken at once; Newton far from the minimum is only trusted this far.
 MAX_STEP = 0.5
 #: Two kink circles closer than this sine meet too obliquely for the walk (their intersection is
 #: refused).
-PARALLEL_SINE = 1e-6
+PARALLEL_SINE = tol.oblique_circles
 #: Segments within this sine of parallel are merged into one (the gap grows by about sine x length).
-MERGE_SINE = 1e-14
+MERGE_SINE = tol.merge_segments
 
 
 @njit(cache=True, inline="always", error_model="numpy")
