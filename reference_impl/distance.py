@@ -1,36 +1,15 @@
 """Exact signed distance between the body model's primitives.
 
-The algorithm of each pair type (see the kernel modules for the derivations):
+Round pairs (spheres, capsules) are segment-segment closest points; pairs with one ellipsoid or
+elliptical capsule use the support-function identity ``sd = -min_u H(u)`` with a certified fast
+path and an exhaustive enumeration (:mod:`one_ellipsoid`); pairs with two use certified Newton
+paths and a branch and bound as fallback (:mod:`two_ellipsoid`, :mod:`support`). The methods and
+their derivations are in ``docs/kernels.md``. All lengths are metres.
 
-================================  ====================================================================
-pair                              method
-================================  ====================================================================
-sphere-sphere, sphere-capsule,    segment-segment closest points (Ericson 5.1.9 without branches, and a
-capsule-capsule                   formulation accurate at any angle for axes within ~6 deg of parallel);
-                                  ``sd = dist(axis, axis) - r1 - r2`` is exact, penetration included
-ellipsoid or elliptical capsule   support-function identity ``sd = -min_u H(u)``. Fast path: the
-vs sphere or capsule              stratum (open region, kink circle, kink point) suggested by the axes'
-                                  closest points is solved in closed form plus one root of a secular
-                                  equation (Halley, bracketed), an active-set walk moves between strata,
-                                  and the result is accepted only with a duality-gap certificate
-                                  (gap <= 1e-14 x size). Otherwise every local minimum of every stratum
-                                  is enumerated (largest root and second minimum of each point-ellipse /
-                                  point-ellipsoid secular equation, hard cases, kink points): exact and
-                                  global, no starting guess
-ellipsoid / elliptical capsule    same identity; a branch and bound over the sphere of directions
-vs ellipsoid / elliptical capsule (cube-face cells, a lower bound tight to second order) certifies
-                                  the global minimum to 1e-12 x size, then Riemannian Newton in its
-                                  region or along its kink circle gives the direction to rounding
-================================  ====================================================================
-
-Capsules and elliptical capsules enter through the exact Minkowski reductions ``capsule = segment
-(+) ball`` and ``elliptical capsule = ellipsoid (+) segment``, so penetration depth is handled by the
-same identity as separation.
-
-Three entry points: :func:`signed_distance` (two shapes or two equal batches of one kind each),
-:func:`signed_distance_packed` (pre-packed batches of mixed kinds) and
-:func:`signed_distance_indexed` (pairs of rows of one packed array of volumes, e.g. all the
-collision pairs of a posture in one call; see :func:`pack_volumes`).
+Entry points: :func:`signed_distance` (two shapes or two equal batches of one kind each, with an
+optional preallocated result ``out=``), :func:`signed_distance_packed` (pre-packed batches of mixed
+kinds, :func:`pack` / :func:`pack_posed`) and :func:`signed_distance_indexed` (pairs of rows of one
+packed array of volumes, :func:`pack_volumes`).
 """
 
 from __future__ import annotations

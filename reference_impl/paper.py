@@ -1,41 +1,13 @@
 """The paper-faithful variant: Dube & Tapson's distance computation, eqs (1)-(12), as written.
 
-This module implements the paper's method, not the exact one: its deviations from
-:func:`reference_impl.signed_distance` are results the suite measures, not bugs to fix.
-
-Circular capsule pairs (and spheres, as zero-length capsules)
-    The common-normal point of eqs (1)-(3) and the point-line distance of eq (4), plus "the
-    distance between the capsule end points" and "between a capsule end point and a capsule axis".
-    This decomposition is exact for segments, so capsule pairs agree with the exact method.
-
-Elliptical capsule (or ellipsoid) against a circular capsule or sphere
-    The capsule axis is expressed in the elliptical capsule's frame; its x, y components give the
-    line of eqs (5)-(6), eq (7) the quadratic ``F(lambda)`` and eq (8) its turning point
-    ``lambda_c = -beta / (2 alpha)``; the closest ellipse point to that critical point comes from the
-    largest root of the quartic (9) and eqs (10)-(12). The turning point minimises the ellipse's
-    affine metric ``(x/a)^2 + (y/b)^2`` along the line, not the Euclidean distance, so the result
-    over-estimates the gap unless ``a = b`` or the line is parallel to an ellipse axis.
-
-Choices where the paper is silent (each is the least surprising reading):
-
-1. ``(u_x, u_y)``: the x, y components of the 3-D unit axis direction, so ``lambda`` is arc length.
-2. ``n . n = 0`` (parallel capsule axes): the common normal is skipped; the end-point candidates
-   remain. ``alpha = 0`` (limb parallel to the torso axis): the turning point is skipped likewise.
-3. Clamping: a turning point or a common-normal foot outside its segment is discarded rather than
-   clamped; the end points stand in for it (the paper's "end point" remarks).
-4. The cylinder's z-range: the turning point counts for the cylinder only when its z lies within
-   ``[-half_length, half_length]``; beyond it the same quadratic is formed in 3-D against the cap
-   ellipsoid ("the equations can be adjusted ... between a point in space and an ellipsoid").
-5. End points: within the z-range, point-ellipse distance in the cross-section; beyond it,
-   point-ellipsoid distance to the cap ellipsoid centred at ``+-half_length``.
-6. Points inside: the distance of eq (12) is made negative when the critical point lies inside the
-   ellipse (ellipsoid), i.e. ``F(lambda_c) < 0``; this is depth to the nearest cross-section
-   boundary, not the translational penetration depth.
-7. An ellipsoid is an elliptical capsule with ``half_length = 0``.
-8. Pairs the paper does not treat (two ellipsoids or elliptical capsules against each other)
-   raise :class:`NotImplementedError`; the harness reports them as unsupported.
-
-The result type and sign convention are those of :func:`reference_impl.signed_distance`.
+Its deviations from :func:`reference_impl.signed_distance` are results the suite measures, not
+bugs to fix: circular capsule pairs use the common normal and end-point distances of eqs (1)-(4)
+(exact for segments); an ellipsoid or elliptical capsule against a capsule uses the turning point
+of eq (8), which minimises the ellipse's affine metric rather than the Euclidean distance, so it
+over-estimates the gap unless ``a = b`` or the line is parallel to an ellipse axis. Pairs of two
+elliptic volumes raise :class:`NotImplementedError`. The readings chosen where the paper is silent
+are listed in ``docs/kernels.md``. Lengths are metres; the result type and sign convention are
+those of :func:`reference_impl.signed_distance`.
 """
 
 from __future__ import annotations

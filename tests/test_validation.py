@@ -238,3 +238,103 @@ def test_mismatched_batch_sizes_in_signed_distance():
     B = ri.Sphere(np.ones((3, 3)), np.full(3, 0.1))
     with pytest.raises(ValueError):
         ri.signed_distance(A, B)
+
+
+# -- out=, the packed entry points --------------------------------------------------------------
+
+
+def _capsules(n, seed=0):
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-0.3, 0.3, (n, 3))
+    return ri.Capsule(a, a + rng.uniform(-0.2, 0.2, (n, 3)), rng.uniform(0.02, 0.1, n))
+
+
+def test_out_receives_the_result():
+    A, B = _capsules(7, 1), _capsules(7, 2)
+    out = ri.empty_result(7)
+    res = ri.signed_distance(A, B, out=out)
+    assert res is out
+    fresh = ri.signed_distance(A, B)
+    for x, y in zip(out, fresh, strict=True):
+        assert np.array_equal(x, y)
+
+
+@pytest.mark.parametrize("bad", [
+    "not a result",
+    ri.DistanceResult(np.empty(6), np.empty((6, 3)), np.empty((6, 3)), np.empty((6, 3))),
+    ri.DistanceResult(np.empty(7), np.empty((7, 3), np.float32), np.empty((7, 3)), np.empty((7, 3))),
+    ri.DistanceResult(np.empty(7), np.empty((3, 7)).T, np.empty((7, 3)), np.empty((7, 3))),
+])
+def test_out_must_match_the_batch(bad):
+    with pytest.raises(ValueError, match="signed_distance: out"):
+        ri.signed_distance(_capsules(7, 1), _capsules(7, 2), out=bad)
+
+
+def test_out_arrays_must_not_overlap():
+    shared = np.empty((7, 3))
+    with pytest.raises(ValueError, match="overlap"):
+        ri.signed_distance(_capsules(7, 1), _capsules(7, 2),
+                           out=ri.DistanceResult(np.empty(7), shared, shared, np.empty((7, 3))))
+
+
+def test_out_is_for_batches_only():
+    with pytest.raises(ValueError, match="out is for batches"):
+        ri.signed_distance(make("sphere"), make("capsule"), out=ri.empty_result(1))
+
+
+@pytest.mark.parametrize("n", [-1, 2.5, True, "3"])
+def test_empty_result_needs_a_count(n):
+    with pytest.raises(ValueError, match="empty_result"):
+        ri.empty_result(n)
+
+
+def test_pack_posed_is_pack():
+    """Posed arrays packed by pack_posed equal pack of the same shapes (the kernels' rows)."""
+    rng = np.random.default_rng(3)
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R = R * np.sign(np.linalg.det(R))
+    ec = ri.EllipticalCapsule(C, R, AXES, 0.1)
+    cap = make("capsule")
+    sph = make("sphere")
+    axis = cap.b - cap.a
+    half = np.linalg.norm(axis) / 2
+    zc = axis / (2 * half)
+    Rc = np.linalg.qr(np.column_stack([np.cross(zc, [1, 0, 0]), np.cross(zc, np.cross(zc, [1, 0, 0])), zc]))[0]
+    Rc[:, 2] = zc
+    packed = ri.pack_posed(np.stack([ec.center, (cap.a + cap.b) / 2, sph.center]),
+                           np.stack([R, Rc, np.eye(3)]), np.stack([AXES, np.ones(3), np.ones(3)]),
+                           np.array([0.1, half, 0.0]), np.array([np.nan, 0.05, 0.1]),
+                           np.array([True, False, False]), np.array([True, True, False]))
+    for row, shape in enumerate((ec, cap, sph)):
+        ref = ri.pack(shape)
+        assert np.allclose(packed[0][row], ref[0][0], atol=1e-15)
+        assert packed[1][row] == ref[1][0] and packed[2][row] == ref[2][0]
+        assert np.allclose(packed[5][row], ref[5][0], atol=1e-15)
+        if ref[2][0]:
+            assert np.array_equal(packed[3][row], ref[3][0]) and np.array_equal(packed[4][row], ref[4][0])
+
+
+def test_pack_posed_rejects_mismatched_shapes():
+    with pytest.raises(ValueError, match="pack_posed"):
+        ri.pack_posed(np.zeros((2, 3)), np.zeros((3, 3, 3)), np.ones((2, 3)), np.zeros(2), np.ones(2),
+                      np.zeros(2, bool), np.zeros(2, bool))
+
+
+def test_paper_packed_matches_the_paper_call():
+    """The paper's packed entry gives the shape-based call's numbers, row by row, in both orders."""
+    ec = ri.EllipticalCapsule(np.zeros((1, 3)), np.eye(3)[None], AXES[None], np.array([0.1]))
+    cap = ri.Capsule(np.array([[0.4, 0.1, 0.0]]), np.array([[0.5, -0.2, 0.3]]), np.array([0.05]))
+    sph = ri.Sphere(np.array([[0.0, 0.45, 0.1]]), np.array([0.07]))
+    for A, B in ((ec, cap), (cap, ec), (sph, cap), (sph, ec)):
+        ref = ri.paper.signed_distance(A, B)
+        res = ri.paper.signed_distance_packed(ri.pack(A), ri.pack(B))
+        for x, y in zip(res, ref, strict=True):
+            assert np.allclose(x, y, atol=1e-14, rtol=0)
+
+
+def test_paper_packed_refuses_two_elliptic_volumes():
+    e = ri.pack(ri.Ellipsoid(np.zeros((2, 3)), np.stack([np.eye(3)] * 2), np.stack([AXES] * 2)))
+    s = ri.pack(ri.Sphere(np.zeros((2, 3)), np.array([0.1, 0.1])))
+    mixed = tuple(np.concatenate([x[:1], y[:1]]) for x, y in zip(s, e, strict=True))
+    with pytest.raises(ValueError, match="row 1 pairs two elliptic volumes"):
+        ri.paper.signed_distance_packed(mixed, e)

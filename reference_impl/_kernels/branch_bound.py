@@ -1,33 +1,10 @@
 """Certified global minimum of the support function ``H`` over the sphere of directions.
 
-``H(u) = c.u + r + sum_i |L_i^T u| + sum_j |s_j . u|`` (see :mod:`support`). With two ellipsoids the
-regions of ``H`` have no secular equation and a local search from heuristic starts can end in a
-local minimum when the bodies penetrate (``H`` is not convex on the sphere then). This module closes
-that gap with a branch and bound over the sphere whose lower bound is tight to second order, so it
-needs few cells:
-
-* the sphere is covered by the six faces of a cube (gnomonic projection), each split into square
-  cells; a cell lies inside the spherical cap around its centre ``u0`` through its farthest corner
-  (caps are geodesically convex and a cell is the geodesic hull of its corners);
-* each ellipsoid term has the linear minorant ``|L^T u| >= x0 . u`` with ``x0`` its support point in
-  ``u0`` (Cauchy-Schwarz), exact at ``u0``; the segment terms are kept exact. On the cap the bound
-
-      H(u) >= r + min over sign patterns sigma of  min { (w + sum_j sigma_j s_j) . u :
-                                                           u in cap, sigma_j s_j . u >= 0 }
-
-  with ``w = c + sum_i x0_i`` is a linear function on a spherical polygon bounded by the cap circle
-  and up to two great circles; its minimum is at the unconstrained minimiser, on one boundary curve,
-  or at a vertex, all in closed form (:func:`cell_lower_bound`);
-* cells are split best first (least bound first, four children each) until no open cell's bound
-  can improve the best value found by more than ``tol``; each examined cell is probed at its centre
-  and at the nearest points of the kink circles through it. The best direction is then within ``tol`` of the global minimum, and the
-  caller polishes it with Newton steps in its basin.
-
-Near a strict minimum the bound of a cell of radius ``rho`` is within ``O(rho^2)`` of the value at its
-centre, so the surviving cells per level stay few and the depth is ``log2(1 / sqrt(tol))``.
-Continuous families of minima (a ring on a body of revolution) are also bounded exactly at their
-points, so they are discarded as soon as they are reached; a cell budget stops a pathological case
-(the result is then the best value found, reported through the return flag).
+The sphere is covered by the cells of a cube's faces; each cell's lower bound replaces each
+ellipsoid term by its linear minorant at the cell's centre (exact there, tight to second order)
+and keeps the segment terms exact, minimised in closed form over the cell's cap. Cells are split
+best first until none can beat the best value by more than the tolerance (derivation and cost in
+``docs/kernels.md``); a cell budget stops a pathological case, reported through the return flag.
 """
 
 from __future__ import annotations

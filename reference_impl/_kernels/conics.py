@@ -1,36 +1,11 @@
 """Closest points and local minima of the distance from a point to an ellipse or an ellipsoid.
 
-Axis-aligned ellipse/ellipsoid ``sum (x_i / e_i)^2 = 1`` and a query point ``y``. A surface point
-``x`` whose normal passes through ``y`` is ``x_i = e_i^2 y_i / (t + e_i^2)`` for a root ``t`` of the
-secular equation
-
-    G(t) = sum_i w_i / (t + e_i^2)^2 = 1,      w_i = (e_i y_i)^2,
-
-with outward normal ``n_i = y_i / (t + e_i^2)`` and ``y - x = t n``, so the signed distance along the
-normal is ``t |n|``. The closest point is the largest root (Eberly, "Distance from a point to an
-ellipse, an ellipsoid, or a hyperellipsoid"), right of the last pole ``-e_min^2``; when the weight
-of that pole is zero and ``G(-e_min^2) <= 1`` it is the "hard case" ``t = -e_min^2`` with ``x_min`` fixed
-by the constraint.
-
-Numerics that keep every case exact:
-
-* the unknown is the offset ``delta = t - pole`` from the pole the root is nearest to, and the other
-  poles enter through ``e_i^2 - e_p^2 = (e_i - e_p)(e_i + e_p)``; so a root a few ulps from a pole
-  (a point almost on an axis) keeps full relative precision in ``t + e_p^2``, which ``x_p`` divides by;
-* the root is found by Newton's method on ``psi = G^(-1/2)`` (Moré & Sorensen's transformation for the
-  same secular equation of the trust-region subproblem): ``psi`` is concave and increasing right of
-  the last pole, so Newton from a point left of the root climbs to it monotonically and never
-  overshoots; the start ``delta = sqrt(w_p)`` is left of the root because that term alone makes
-  ``G >= 1``. Convergence is quadratic, typically 3-6 steps.
-
-For the exhaustive search of :mod:`one_ellipsoid` the local minima matter too. By the second-order
-condition of the constrained distance, a root ``t`` is a local minimum of the distance (of the support
-function minus ``y.u`` on the sphere of normals) iff ``#{i : t + e_i^2 < 0}`` equals ``1`` if ``G'(t) > 0`` and
-``0`` otherwise: the largest root, and the right root of the gap between the two smallest poles
-(:func:`second_min3`, :func:`second_min2`). Points exactly on a principal plane add the hard-case
-points ``t = -e_i^2`` (:func:`hard_points3`, :func:`hard_points2`).
-
-Everything is scalar code (no arrays cross a call, so numba adds no reference counting).
+Axis-aligned ellipse/ellipsoid ``sum (x_i / e_i)^2 = 1`` and a query point ``y``: a surface point
+whose normal passes through ``y`` is ``x_i = e_i^2 y_i / (t + e_i^2)`` for a root ``t`` of the
+secular equation ``sum_i (e_i y_i)^2 / (t + e_i^2)^2 = 1``. The closest point is its largest root
+(:func:`closest3`, :func:`closest2`), the second local minimum a root between the two smallest
+poles (:func:`second_min3`, :func:`second_min2`), and a point on a principal plane adds the hard-case
+points (:func:`hard_point3`, :func:`hard_point2`). The derivation is in ``docs/kernels.md``.
 """
 
 from __future__ import annotations

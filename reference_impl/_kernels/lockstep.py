@@ -8,12 +8,7 @@ run for every listed problem at once, each frozen once it has converged; a probl
 not take (the hard case, sizes where :func:`conics.closest3` rescales, more than
 ``VEC_ITERATIONS`` steps) is solved by :func:`conics.closest3` itself.
 
-A point-ellipse problem is the point-ellipsoid problem with a weightless third axis:
-``closest2(e0, e1, y0, y1, g0, g1)`` is ``closest3(e0, e1, max(e0, e1), y0, y1, 0, g0, g1, 0)`` bit
-for bit (each operation gains an exact ``+ 0``), which :func:`ellipse_problem` writes.
-
-Flat scratch with constant column offsets keeps LLVM's dependence analysis simple enough to
-vectorise (as in :func:`segments._capsule_block_common`).
+The full derivation is in ``docs/kernels.md``.
 """
 
 from __future__ import annotations

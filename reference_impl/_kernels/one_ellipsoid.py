@@ -1,43 +1,11 @@
 """Exact signed distance of an ellipsoid or elliptical capsule against a sphere or a capsule.
 
-Everything is written in the ellipsoid's local frame, where the elliptical capsule's segment is
-``h e_z`` and its kink circle is the equator ``u_z = 0``. With ``m`` and ``s`` the capsule's centre and
-half-vector (local), ``c = -m``, ``r`` its radius and ``D`` the semi-axes,
-
-    H(u) = c.u + r + |D u| + h |u_z| + |s.u|,      sd = -min_{|u| = 1} H(u),
-
-the support function of the Minkowski difference (see :mod:`support`). For multipliers
-``xi`` in [-1, 1]^2 the smooth minorant ``F_xi(u) = (c + xi_1 h e_z + xi_2 s).u + r + |D u| <= H(u)`` is the
-support function of the ellipsoid translated by ``-y_xi``, ``y_xi = m - xi_1 h e_z - xi_2 s`` (a point of
-the capsule's axis minus a point of the elliptical capsule's axis), so
-
-    min H >= min F_xi = r - sd(y_xi, E)          (sd(y, E): signed distance of a point to the ellipsoid).
-
-**Fast path with a certificate.** Each stratum of the sphere of directions has a closed-form-plus-
-one-root minimiser of its own function: an open region (fixed signs ``sigma``) is the closest point
-of the ellipsoid to ``y_sigma`` (:func:`conics.closest3`); the equator is the closest point of the
-cross-section ellipse to ``(y_x, y_y)`` with multiplier ``xi_1 = y_z / h``; the capsule's kink circle
-``s.u = 0`` is the closest point of the ellipse that the ellipsoid projects to on the plane
-perpendicular to ``s``; the intersection of the two circles is ``+-(e_z x s) / |e_z x s|``. Starting
-in the stratum suggested by the closest points of the two axes, an active-set walk moves to a
-neighbouring stratum while a multiplier leaves [-1, 1] or a sign disagrees. At the final ``u`` with
-multipliers ``xi`` the duality gap
-
-    H(u) - (r - sd(y_xi, E))        (for H(u) < 0, sd(y_xi, E) is bounded by |x(u) - y_xi|)
-
-bounds the error of ``-H(u)``; it is accepted when it is below ``GAP_TOL`` times the size of the
-pair. Separated pairs always certify (the problem is convex and the bound is tight at the
-optimum); penetrating ones certify unless the deepest direction is not the closest-point normal
-of ``y_xi`` (a long capsule through a flat ellipsoid along its short axis, the counter-example of
-the design notes).
-
-**Exhaustive search otherwise.** The global minimiser is a local minimum of the function of its
-own stratum, and for a point-ellipsoid (point-ellipse) problem those are only the largest root of
-the secular equation and the right root of the gap between the two smallest poles, plus the
-hard-case points of a point on a principal plane (:mod:`conics`). All of them, in every stratum,
-and the two kink points are evaluated with the true ``H``; the least is the global minimum.
-
-All code is scalar (no allocation, no arrays across calls).
+In the ellipsoid's local frame ``H(u) = c.u + r + |D u| + h |u_z| + |s.u|`` and ``sd = -min H``.
+Fast path: the stratum suggested by the axes' closest points is solved in closed form plus one
+root of a secular equation, an active-set walk moves between strata, and the result is accepted on
+a duality-gap certificate (``tol.certificate_one`` x size). Otherwise every local minimum of every
+stratum is enumerated (:func:`exhaustive_solve`): exact and global, no starting guess. The
+derivation is in ``docs/kernels.md``. All code is scalar (no allocation, no arrays across calls).
 """
 
 from __future__ import annotations

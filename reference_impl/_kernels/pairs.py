@@ -1,21 +1,11 @@
 """Pair dispatch and witness points for the exact kernels.
 
-Every primitive is packed as ``center (+) ellipsoid? (+) segment? (+) ball``:
-
-=================  ======  ===========  =====================  ======
-shape              center  ellipsoid    segment half-vector    ball
-=================  ======  ===========  =====================  ======
-sphere             c       -            0                      r
-capsule            (a+b)/2 -            (b-a)/2                r
-ellipsoid          c       R, semi-axes 0                      0
-elliptical capsule c       R, semi-axes half_length * R[:, 2]  0
-=================  ======  ===========  =====================  ======
-
-Pairs without an ellipsoid reduce to segment-segment closest points (:mod:`segments`); the rest go
-through the support-function engine (:mod:`support`). Witness points are the support points of A in
-``u*`` and of B in ``-u*``; where ``u*`` is perpendicular to a segment (a flat face of the support)
-the position along the segment is solved so that ``point_a - point_b`` equals the closest point of
-the Minkowski difference, which makes ``|point_b - point_a| = |distance|`` hold exactly.
+Every primitive is packed as ``center (+) ellipsoid? (+) segment? (+) ball`` (sphere: ball;
+capsule: segment and ball; ellipsoid: ellipsoid; elliptical capsule: ellipsoid and segment, see
+``docs/kernels.md``). Rows without an ellipsoid go to :mod:`segments`, with one to
+:mod:`one_ellipsoid`, with two to :mod:`two_ellipsoid` and, if it does not certify, to
+:mod:`support`. Witness points are the support points of A in ``u*`` and of B in ``-u*``, a segment
+perpendicular to ``u*`` placed so that ``point_b - point_a = distance * normal`` holds exactly.
 """
 
 from __future__ import annotations

@@ -1,38 +1,14 @@
-"""Certified fast path of the pairs with two ellipsoidal volumes: separated bodies.
+"""Certified fast paths of the pairs with two ellipsoidal volumes.
 
-With ``H(u) = c.u + r + sum_i |L_i^T u| + sum_j |s_j . u|`` (see :mod:`support`), ``H`` is convex and
-positively homogeneous on R^3, so ``min_{|u| <= 1} H`` is a convex problem; when the bodies are
-separated its minimum is negative and therefore lies on the sphere, where every local minimum of
-``H`` with a negative value is the global one. A local method is then exact:
-
-* warm start by Gilbert's steps from the point ``c`` of the Minkowski difference ``M``: ``p`` moves to
-  the point nearest the origin on the segment from ``p`` to the support point ``x(-p / |p|)``, until
-  ``H(-p / |p|) < 0`` proves the bodies apart;
-* Newton steps on the sphere in the stratum of the current direction: an open region (fixed signs of
-  ``s_j . u``, a 2-D Riemannian Newton step), a kink circle ``s_j . u = 0`` (1-D, along the circle) or
-  the intersection of two circles (a fixed point). The Riemannian Hessian is
-  ``P (sum_i grad^2 |L_i^T u|) P - (u . grad) P``, the first term positive semi-definite and
-  ``u . grad = H(u) - r``; where ``H(u) - r > 0`` (before the walk reaches the directions that prove
-  the bodies apart) its sign is flipped, which keeps the step a descent direction, and near the
-  minimum of a separated pair the step is Newton's. Steps are backtracked on the stratum's value;
-  exactly parallel segments (one kink circle) are merged into one;
-* an active-set walk between strata as in :mod:`one_ellipsoid`: a step that crosses a kink circle
-  stops on it, and a circle whose multiplier ``t_j`` leaves [-1, 1] is left to the side ``sign(t_j)``.
-
-**Certificate.** At the final ``u`` with the multipliers ``t_j`` of the active circles clamped to
-[-1, 1], ``x = c + r u + sum_i L_i L_i^T u / |L_i^T u| + sum_j t_j s_j`` (``t_j = sign(s_j . u)`` off the
-circles) is a point of the Minkowski difference ``M``, so ``|x| >= dist(0, M)``; and for every unit
-``u`` and every point ``p`` of ``M``, ``|p| >= -u . p >= -H(u)``. Hence
-
-    0 <= dist(0, M) - (-H(u)) <= gap = |x| + H(u),
-
-and ``-H(u)`` is accepted as the signed distance when ``H(u) < 0`` and ``gap`` is below the
-tolerance. The witness points are the support points whose difference is ``x``; as a gap of
-``|x| (1 - cos angle)`` is small for a rough direction when the bodies nearly touch, ``|x - H(u) u|``
-(how far ``point_b - point_a`` is from ``distance x normal``) must be below the tolerance too. Anything else (penetration, a walk that cycles, a Hessian that is not positive definite)
-is reported as not certified and left to the exhaustive search.
-
-All code is scalar: no allocation.
+``H(u) = c.u + r + sum_i |L_i^T u| + sum_j |s_j . u|`` (see :mod:`support`) is minimised over unit
+``u`` by Newton steps on the sphere with an active-set walk over the kink circles ``s_j . u = 0``.
+Separated pairs (:func:`separated_solve`): a convex problem, certified by the duality gap
+``|x| + H(u)`` of the point ``x`` of the Minkowski difference at the final direction. Penetrating
+and touching pairs (:func:`penetrating_solve`): the walk from the best of a few starts, certified
+by :func:`inner_bound`, the exact global minimum of an inner one-ellipsoid body that touches ``M``
+at the final direction. Both also ask the witness residual ``|x - H(u) u|`` to be within the
+tolerance. Rows that do not certify are left to the exhaustive search (:mod:`support`); the
+derivations are in ``docs/kernels.md``. All code is scalar apart from the callers' work arrays.
 """
 
 from __future__ import annotations
