@@ -47,10 +47,12 @@ NOISE_FLOOR_NS = 2.0
 #: Environment variable the benchmark modules read to use their quick sizes.
 QUICK_ENV = "SCABENCH_BENCH_QUICK"
 #: Benchmarks left out of the quick run: no coal ratio (parallel), too slow for a CI step (dance), or
-#: too few pairs per round in the time a CI step has to be stable (the two-ellipsoid searches, at
-#: ~0.1-0.3 ms a pair; they are tracked by the full check).
-QUICK_DESELECT = ("not parallel and not dance and not ellipsoid-ellipsoid and not ellipsoid-elliptical_capsule "
-                  "and not elliptical_capsule-elliptical_capsule")
+#: too few pairs per round in the time a CI step has to be stable (the mixed two-ellipsoid batches,
+#: whose few exhaustive searches take ~0.1-0.3 ms a pair; they are tracked by the full check; the
+#: separated / penetrating splits run in the quick check too).
+QUICK_DESELECT = ("not parallel and not dance and not (exact_batch and ellipsoid-ellipsoid) "
+                  "and not (exact_batch and ellipsoid-elliptical_capsule) "
+                  "and not (exact_batch and elliptical_capsule-elliptical_capsule)")
 
 STATUS_FAILING = ("REGRESSED", "missing")
 
@@ -225,6 +227,8 @@ TARGETS = (
     ("full dance, 3602 frames, exact model, variant iterate+smooth_join", "test_dance_full_clip[iterate+smooth_join]", 2.0, "s",
      "seconds_min"),
     ("all collision pairs of one posture, one call", "test_posture_one_call", 20.0, "us", "us_per_posture_min"),
+    ("capsule-capsule, public call with out=, over its kernel", "test_public_capsule_call[out]", 1.3, "x kernel",
+     "ratio_to_kernel"),
 )
 
 

@@ -87,17 +87,15 @@ def test_exact_batch(benchmark, pair_batches, kind_a, kind_b):
 
 
 def _fallback_rate(A, B):
-    """Fraction of the rows the two-ellipsoid fast path does not certify (they run the exhaustive search)."""
+    """Fraction of the rows neither certified path takes (they run the exhaustive search)."""
     from reference_impl._kernels.support import CERTIFICATE_TOL
-    from reference_impl._kernels.two_ellipsoid import separated_rows
-    from reference_impl.distance import pack
+    from reference_impl._kernels.two_ellipsoid import fast_path_rows
 
-    pA = [np.ascontiguousarray(x) for x in pack(A)]
-    pB = [np.ascontiguousarray(x) for x in pack(B)]
-    n = len(A)
-    ok, gap, h = np.zeros(n, bool), np.empty(n), np.empty(n)
-    separated_rows(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], CERTIFICATE_TOL, ok, gap, h)
-    return float(1.0 - ok.mean())
+    pA = [np.ascontiguousarray(x) for x in ri.pack(A)]
+    pB = [np.ascontiguousarray(x) for x in ri.pack(B)]
+    path = np.zeros(len(A), np.int64)
+    fast_path_rows(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], CERTIFICATE_TOL, path)
+    return float((path == 0).mean())
 
 
 TWO_ELLIPSOID_KINDS = [p for p in ri.PAIR_KINDS if _two_ellipsoids(*p)]
@@ -107,7 +105,7 @@ TWO_ELLIPSOID_KINDS = [p for p in ri.PAIR_KINDS if _two_ellipsoids(*p)]
 @pytest.mark.parametrize("kind_a,kind_b", TWO_ELLIPSOID_KINDS, ids=["-".join(p) for p in TWO_ELLIPSOID_KINDS])
 def test_exact_two_split(benchmark, pair_batches, kind_a, kind_b, which):
     """Two-ellipsoid pairs apart: separated ones take the certified Newton path, penetrating ones the
-    exhaustive search (``fallback_rate``: the fraction that did)."""
+    certified inner-body path or else the exhaustive search (``fallback_rate``: the fraction that did)."""
     A, B = pair_batches(kind_a, kind_b, TWO_POOL)
     d = ri.signed_distance(A, B).distance
     idx = np.nonzero(d > 0 if which == "separated" else d < 0)[0][:TWO_SPLIT[which]]
