@@ -212,7 +212,7 @@ def test_public_capsule_call(benchmark, pair_batches, reuse):
     else:
         res = benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=ROUNDS_CHEAP, iterations=1)
     assert np.array_equal(res.distance, ri.signed_distance(A, B).distance)
-    _record(benchmark, BATCH, A, B)
+    _record(benchmark, BATCH)  # its coal peer is test_exact_batch[capsule-capsule]'s; tracked against the kernel
     kernel_ns = min(kernel) / BATCH * 1e9
     benchmark.extra_info.update(kernel_ns_per_pair=kernel_ns, first_call_ns_per_pair=first,
                                 ratio_to_kernel=benchmark.extra_info["ns_per_pair_min"] / kernel_ns)
