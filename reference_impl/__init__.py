@@ -9,7 +9,16 @@ from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
 from . import paper
-from .distance import signed_distance
+from ._kernels import cache_dir as kernel_cache_dir
+from .distance import (
+    empty_result,
+    pack,
+    pack_posed,
+    pack_volumes,
+    signed_distance,
+    signed_distance_indexed,
+    signed_distance_packed,
+)
 from .result import DistanceResult
 from .shapes import PAIR_KINDS, Capsule, Ellipsoid, EllipticalCapsule, Shape, Sphere
 from .tolerance import tol
@@ -28,8 +37,15 @@ __all__ = [
     "Shape",
     "DistanceResult",
     "signed_distance",
+    "signed_distance_packed",
+    "signed_distance_indexed",
+    "pack",
+    "pack_posed",
+    "pack_volumes",
+    "empty_result",
     "paper",
     "tol",
     "PAIR_KINDS",
+    "kernel_cache_dir",
     "__version__",
 ]

@@ -1,38 +1,14 @@
-"""Certified fast path of the pairs with two ellipsoidal volumes: separated bodies.
+"""Certified fast paths of the pairs with two ellipsoidal volumes.
 
-With ``H(u) = c.u + r + sum_i |L_i^T u| + sum_j |s_j . u|`` (see :mod:`support`), ``H`` is convex and
-positively homogeneous on R^3, so ``min_{|u| <= 1} H`` is a convex problem; when the bodies are
-separated its minimum is negative and therefore lies on the sphere, where every local minimum of
-``H`` with a negative value is the global one. A local method is then exact:
-
-* warm start by Gilbert's steps from the point ``c`` of the Minkowski difference ``M``: ``p`` moves to
-  the point nearest the origin on the segment from ``p`` to the support point ``x(-p / |p|)``, until
-  ``H(-p / |p|) < 0`` proves the bodies apart;
-* Newton steps on the sphere in the stratum of the current direction: an open region (fixed signs of
-  ``s_j . u``, a 2-D Riemannian Newton step), a kink circle ``s_j . u = 0`` (1-D, along the circle) or
-  the intersection of two circles (a fixed point). The Riemannian Hessian is
-  ``P (sum_i grad^2 |L_i^T u|) P - (u . grad) P``, the first term positive semi-definite and
-  ``u . grad = H(u) - r``; where ``H(u) - r > 0`` (before the walk reaches the directions that prove
-  the bodies apart) its sign is flipped, which keeps the step a descent direction, and near the
-  minimum of a separated pair the step is Newton's. Steps are backtracked on the stratum's value;
-  exactly parallel segments (one kink circle) are merged into one;
-* an active-set walk between strata as in :mod:`one_ellipsoid`: a step that crosses a kink circle
-  stops on it, and a circle whose multiplier ``t_j`` leaves [-1, 1] is left to the side ``sign(t_j)``.
-
-**Certificate.** At the final ``u`` with the multipliers ``t_j`` of the active circles clamped to
-[-1, 1], ``x = c + r u + sum_i L_i L_i^T u / |L_i^T u| + sum_j t_j s_j`` (``t_j = sign(s_j . u)`` off the
-circles) is a point of the Minkowski difference ``M``, so ``|x| >= dist(0, M)``; and for every unit
-``u`` and every point ``p`` of ``M``, ``|p| >= -u . p >= -H(u)``. Hence
-
-    0 <= dist(0, M) - (-H(u)) <= gap = |x| + H(u),
-
-and ``-H(u)`` is accepted as the signed distance when ``H(u) < 0`` and ``gap`` is below the
-tolerance. The witness points are the support points whose difference is ``x``; as a gap of
-``|x| (1 - cos angle)`` is small for a rough direction when the bodies nearly touch, ``|x - H(u) u|``
-(how far ``point_b - point_a`` is from ``distance x normal``) must be below the tolerance too. Anything else (penetration, a walk that cycles, a Hessian that is not positive definite)
-is reported as not certified and left to the exhaustive search.
-
-All code is scalar: no allocation.
+``H(u) = c.u + r + sum_i |L_i^T u| + sum_j |s_j . u|`` (see :mod:`support`) is minimised over unit
+``u`` by Newton steps on the sphere with an active-set walk over the kink circles ``s_j . u = 0``.
+Separated pairs (:func:`separated_solve`): a convex problem, certified by the duality gap
+``|x| + H(u)`` of the point ``x`` of the Minkowski difference at the final direction. Penetrating
+and touching pairs (:func:`penetrating_solve`): the walk from the best of a few starts, certified
+by :func:`inner_bound`, the exact global minimum of an inner one-ellipsoid body that touches ``M``
+at the final direction. Both also ask the witness residual ``|x - H(u) u|`` to be within the
+tolerance. Rows that do not certify are left to the exhaustive search (:mod:`support`); the
+derivations are in ``docs/kernels.md``. All code is scalar apart from the callers' work arrays.
 """
 
 from __future__ import annotations
@@ -40,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..tolerance import tol
+from .one_ellipsoid import EPS, GAP_TOL, exhaustive_solve, fast_solve
 from .segments import perpendicular_unit
 
 #: Newton and support steps per pair before the fast path gives up.
@@ -51,14 +29,14 @@ MIN_WARM = 1
 MAX_WARM = 24
 #: A Newton step shorter than this (rad) ends the iteration in its stratum: the next one would be
 #: below rounding (quadratic convergence).
-STEP_TOL = 1e-9
+STEP_TOL = tol.newton_step
 #: Largest step (rad) taken at once; Newton far from the minimum is only trusted this far.
 MAX_STEP = 0.5
 #: Two kink circles closer than this sine meet too obliquely for the walk (their intersection is
 #: refused).
-PARALLEL_SINE = 1e-6
+PARALLEL_SINE = tol.oblique_circles
 #: Segments within this sine of parallel are merged into one (the gap grows by about sine x length).
-MERGE_SINE = 1e-14
+MERGE_SINE = tol.merge_segments
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -192,6 +170,27 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
         if hv < best:
             best = hv
             u0, u1, u2 = q0, q1, q2
+    done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, u0, u1, u2, False, work)
+    if not done:
+        return False, best, -1.0
+    h, witness, xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
+    gap = xn + h
+    u_out[0], u_out[1], u_out[2] = u0, u1, u2
+    return h < 0.0 and gap <= tol and witness <= tol, h, gap
+
+
+@njit(cache=True, error_model="numpy")
+def _walk(c, r, L, S, k, tol, u0, u1, u2, exact_hessian, work):
+    """Newton steps and the active-set walk from ``u`` to a stationary point of ``H`` (see the module
+    docstring). Returns ``(done, u0, u1, u2, ke, sgm)``; ``done`` is False when the walk gave up.
+
+    ``work`` (3, 3): rows 0-1 receive the segments (parallel ones merged), ``work[2, 0:2]`` the
+    multipliers of the kink circles the direction ends on (``nan`` for a segment off its circle).
+    Also returned: the number of segments after merging and the sign of the merge.
+    ``exact_hessian`` uses the Riemannian Hessian as it is wherever it is positive definite (a
+    penetrating pair's minimum, ``H - r > 0``), with the flipped sign only where it is not; without it
+    the sign is always flipped (the separated path).
+    """
     # Exactly parallel segments share one kink circle: merged into one segment (the point of M and the
     # bound below still use each segment, so an almost parallel pair only widens the gap).
     Se = work[0:2]
@@ -211,6 +210,8 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             for i in range(3):
                 Se[0, i] = S[0, i] + sgm * S[1, i]
             ke = 1
+    work[2, 0] = np.nan
+    work[2, 1] = np.nan
     # Stratum: act_j (on circle j) or sign sg_j of s_j . u.
     sg0 = 1.0
     sg1 = 1.0
@@ -264,12 +265,16 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             d0, d1, d2 = _unit(h1 * u2 - h2 * u1, h2 * u0 - h0 * u2, h0 * u1 - h1 * u0)
             gd = wx * d0 + wy * d1 + wz * d2
             hdd = -val
+            qsum = 0.0
             for e in range(2):
                 _, ya, _, q, _, _ = _ellipsoid_terms(L, e, u0, u1, u2, d0, d1, d2, d0, d1, d2)
                 gd += ya
                 hdd += q
+                qsum += q
+            if exact_hessian and not hdd > 0.0:
+                hdd = abs(val) + qsum
             if not hdd > 0.0:
-                return False, best, -1.0
+                return False, u0, u1, u2, ke, sgm
             a = -gd / hdd
             x0, x1, x2 = a * d0, a * d1, a * d2
         else:
@@ -277,8 +282,9 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             f0, f1, f2 = u1 * d2 - u2 * d1, u2 * d0 - u0 * d2, u0 * d1 - u1 * d0
             gd = wx * d0 + wy * d1 + wz * d2
             gf = wx * f0 + wy * f1 + wz * f2
-            hdd = abs(val)
-            hff = abs(val)
+            shift = -val if exact_hessian else abs(val)
+            hdd = shift
+            hff = shift
             hdf = 0.0
             for e in range(2):
                 _, ya, yb, qdd, qdf, qff = _ellipsoid_terms(L, e, u0, u1, u2, d0, d1, d2, f0, f1, f2)
@@ -288,8 +294,12 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
                 hdf += qdf
                 hff += qff
             det = hdd * hff - hdf * hdf
+            if exact_hessian and not (hdd > 0.0 and det > 0.0):
+                hdd += abs(val) - shift
+                hff += abs(val) - shift
+                det = hdd * hff - hdf * hdf
             if not (hdd > 0.0 and det > 0.0):
-                return False, best, -1.0
+                return False, u0, u1, u2, ke, sgm
             a = -(hff * gd - hdf * gf) / det
             b = -(hdd * gf - hdf * gd) / det
             x0, x1, x2 = a * d0 + b * f0, a * d1 + b * f1, a * d2 + b * f2
@@ -326,7 +336,7 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
                 nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
                 if not nn > PARALLEL_SINE * np.sqrt(sn2) * np.sqrt(
                         Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2]):
-                    return False, best, -1.0
+                    return False, u0, u1, u2, ke, sgm
                 sgn = 1.0 if n0 * v0 + n1 * v1 + n2 * v2 >= 0.0 else -1.0
                 v0, v1, v2 = sgn * n0 / nn, sgn * n1 / nn, sgn * n2 / nn
             else:
@@ -338,7 +348,7 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
                 act1 = True
             walks += 1
             if walks > MAX_WALK:
-                return False, best, -1.0
+                return False, u0, u1, u2, ke, sgm
             continue
         # Backtracking on the stratum's value (a full step may tie within rounding near the minimum).
         accepted = False
@@ -356,7 +366,7 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             x0, x1, x2 = 0.5 * x0, 0.5 * x1, 0.5 * x2
             step *= 0.5
         if not accepted:
-            return False, best, -1.0
+            return False, u0, u1, u2, ke, sgm
         u0, u1, u2 = v0, v1, v2
         if newton_step >= STEP_TOL:
             continue
@@ -376,7 +386,7 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             break
         walks += 1
         if walks > MAX_WALK:
-            return False, best, -1.0
+            return False, u0, u1, u2, ke, sgm
         if j == 0:
             act0 = False
             sg0 = 1.0 if tj > 0.0 else -1.0
@@ -384,16 +394,32 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
             act1 = False
             sg1 = 1.0 if tj > 0.0 else -1.0
     if not done:
-        return False, best, -1.0
-    # Certificate: a point x of the Minkowski difference against the bound -H(u).
+        return False, u0, u1, u2, ke, sgm
+    if act0:
+        work[2, 0] = t0
+    if act1:
+        work[2, 1] = t1
+    return True, u0, u1, u2, ke, sgm
+
+
+@njit(cache=True, error_model="numpy")
+def _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work):
+    """The point ``x`` of ``M`` at the end of :func:`_walk`: returns ``(H(u), |x - H(u) u|, |x|)`` and
+    writes the segments' multipliers to ``work[2, :k]``.
+
+    A segment on its kink circle takes its multiplier clamped to [-1, 1], the others the sign of
+    ``s_j . u``. ``point_a - point_b = x``, so the middle value says how far the witness points are from
+    ``distance x normal``: the gap bounds the distance's error only, this asks for the direction too.
+    """
+    Se = work[0:2]
     x0, x1, x2 = c[0] + r * u0, c[1] + r * u1, c[2] + r * u2
     for e in range(2):
         p0, p1, p2 = _ellipsoid_point(L, e, u0, u1, u2)
         x0, x1, x2 = x0 + p0, x1 + p1, x2 + p2
     for j in range(ke):
-        on = act0 if j == 0 else act1
-        if on:
-            tj = min(1.0, max(-1.0, t0 if j == 0 else t1))
+        tw = work[2, j]
+        if tw == tw:
+            tj = min(1.0, max(-1.0, tw))
         else:
             tj = 1.0 if Se[j, 0] * u0 + Se[j, 1] * u1 + Se[j, 2] * u2 >= 0.0 else -1.0
         work[2, j] = tj
@@ -401,13 +427,8 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
     if ke < k:
         work[2, 1] = sgm * work[2, 0]
     h = _h(c, r, L, S, k, u0, u1, u2)
-    gap = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2) + h
-    # The gap bounds the distance's error only; the witness points (x = point_a - point_b) must also
-    # be distance x normal, which asks for the direction to be right, not just its value.
     r0, r1, r2 = x0 - h * u0, x1 - h * u1, x2 - h * u2
-    witness = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    u_out[0], u_out[1], u_out[2] = u0, u1, u2
-    return h < 0.0 and gap <= tol and witness <= tol, h, gap
+    return h, np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -455,13 +476,14 @@ def pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S):
 
 
 #: Rows of the work space of :func:`separated_row`.
-WORK_ROWS = 16
+WORK_ROWS = 22
 
 
 @njit(cache=True, error_model="numpy")
 def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, normal, work):
-    """Row ``i`` of a packed two-ellipsoid batch through :func:`separated_solve`; returns whether it
-    certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and ``normal[i]`` are written, else nothing).
+    """Row ``i`` of a packed two-ellipsoid batch through :func:`separated_solve`, else
+    :func:`penetrating_solve`; returns whether it certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and
+    ``normal[i]`` are written, else nothing).
 
     ``work`` has shape (``WORK_ROWS``, 3). The witness points are the bodies' support points in
     ``+-normal`` with each segment at its multiplier, so ``pa - pb`` is the certificate's point of ``M``.
@@ -470,11 +492,13 @@ def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, 
     c = work[6]
     S = work[7:9]
     u = work[9]
-    inner = work[10:13]
+    inner = work[10:22]
     r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
     ok, h, _gap = separated_solve(c, r, L, S, k, tol * scale, u, inner)
     if not ok:
-        return False
+        ok, h = penetrating_solve(c, r, L, S, k, tol * scale, u, inner)
+        if not ok:
+            return False
     u0, u1, u2 = u[0], u[1], u[2]
     xa0, xa1, xa2 = _ellipsoid_point(L, 0, u0, u1, u2)
     xb0, xb1, xb2 = _ellipsoid_point(L, 1, u0, u1, u2)
@@ -527,3 +551,286 @@ def separated_rows(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, tol, certified, gap, 
         ok, h[i], g = separated_solve(c, r, L, S, k, tol * scale, u, t)
         certified[i] = ok
         gap[i] = g / scale if g >= 0.0 else g
+
+
+# --------------------------------------------------------------------------------------------
+# Penetrating (and touching) pairs: a local minimum certified by an inner one-ellipsoid body.
+# --------------------------------------------------------------------------------------------
+
+#: Local solves (from the best start, then from the minimiser of a failed bound) before giving up.
+MAX_DEEP_TRIES = 3
+#: Sweeps of the cyclic Jacobi eigen-solver of a 3 x 3 matrix (it converges quadratically: 5-6 do).
+JACOBI_SWEEPS = 12
+
+
+@njit(cache=True, error_model="numpy")
+def _jacobi3(A, V):
+    """Eigen-decomposition of the symmetric 3 x 3 ``A`` in place: ``A`` ends diagonal (its eigenvalues),
+    ``V`` (3, 3) receives the eigenvectors as columns (cyclic Jacobi rotations)."""
+    for i in range(3):
+        for j in range(3):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(JACOBI_SWEEPS):
+        off = A[0, 1] * A[0, 1] + A[0, 2] * A[0, 2] + A[1, 2] * A[1, 2]
+        diag = A[0, 0] * A[0, 0] + A[1, 1] * A[1, 1] + A[2, 2] * A[2, 2]
+        if not off > 1e-36 * diag:
+            break
+        for p, q in ((0, 1), (0, 2), (1, 2)):
+            apq = A[p, q]
+            if apq == 0.0:
+                continue
+            theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+            t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+            cs = 1.0 / np.sqrt(t * t + 1.0)
+            sn = t * cs
+            for m in range(3):
+                amp, amq = A[m, p], A[m, q]
+                A[m, p], A[m, q] = cs * amp - sn * amq, sn * amp + cs * amq
+            for m in range(3):
+                apm, aqm = A[p, m], A[q, m]
+                A[p, m], A[q, m] = cs * apm - sn * aqm, sn * apm + cs * aqm
+            for m in range(3):
+                vmp, vmq = V[m, p], V[m, q]
+                V[m, p], V[m, q] = cs * vmp - sn * vmq, sn * vmp + cs * vmq
+
+
+@njit(cache=True, error_model="numpy")
+def inner_bound(c, r, L, S, k, u0, u1, u2, rotate, work):
+    """A lower bound of ``min H`` that is tight at the direction ``u``, and the direction of its minimum.
+
+    For any orthogonal ``Q`` and unit ``b``, ``|L_0^T v| + |L_1^T v| + |s . v| >= |(L_0 + L_1 Q^T + s b^T)^T v|``
+    (the triangle inequality), so ``H >= G = c.v + r + |L_G^T v| + |s_keep . v|``, the support function of
+    one ellipsoid and one segment: its global minimum is exact (:mod:`one_ellipsoid`). ``Q`` and ``b`` make every folded term point the same way at ``u``, so ``G(u) = H(u)``; the
+    segment nearest its kink circle at ``u`` is kept out of the fold (a kink folded in loses the bound
+    at first order).
+
+    Parameters
+    ----------
+    c, r, L, S, k
+        As in :func:`separated_solve`.
+    u0, u1, u2 : float
+        The unit direction the bound is tight at.
+    rotate : bool
+        ``Q`` the rotation about ``a x b`` taking ``a = L_1^T u / |L_1^T u|`` to ``b = L_0^T u / |L_0^T u|``;
+        else the reflection (two inner bodies: where one is too thin the other often is not).
+    work : array, shape (9, 3)
+
+    Returns
+    -------
+    lower : float
+        ``min G`` less a bound of the eigen-decomposition's error (``-inf`` when degenerate).
+    g0, g1, g2 : float
+        The direction of ``min G``.
+    """
+    LG = work[0:3]
+    V = work[3:6]
+    A = work[6:9]
+    # b = y_0 / |y_0|, a = y_1 / |y_1| (y_e = L_e^T u); Q: the Householder reflection taking a to b.
+    y0, y1, y2 = 0.0, 0.0, 0.0
+    z0, z1, z2 = 0.0, 0.0, 0.0
+    for m in range(3):
+        ym = L[0, 0, m] * u0 + L[0, 1, m] * u1 + L[0, 2, m] * u2
+        zm = L[1, 0, m] * u0 + L[1, 1, m] * u1 + L[1, 2, m] * u2
+        if m == 0:
+            y0, z0 = ym, zm
+        elif m == 1:
+            y1, z1 = ym, zm
+        else:
+            y2, z2 = ym, zm
+    b0, b1, b2 = _unit(y0, y1, y2)
+    a0, a1, a2 = _unit(z0, z1, z2)
+    cth = a0 * b0 + a1 * b1 + a2 * b2
+    if rotate and cth > -0.5:
+        # Q: the rotation taking a to b about a x b, Q = I + [v]_x + [v]_x^2 / (1 + a.b)
+        v0, v1, v2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        f = 1.0 / (1.0 + cth)
+        for m in range(3):
+            for n in range(3):
+                K = 0.0
+                if m == 0 and n == 1:
+                    K = -v2
+                elif m == 0 and n == 2:
+                    K = v1
+                elif m == 1 and n == 0:
+                    K = v2
+                elif m == 1 and n == 2:
+                    K = -v0
+                elif m == 2 and n == 0:
+                    K = -v1
+                elif m == 2 and n == 1:
+                    K = v0
+                vm = v0 if m == 0 else (v1 if m == 1 else v2)
+                vn = v0 if n == 0 else (v1 if n == 1 else v2)
+                # [v]_x^2 = v v^T - |v|^2 I
+                K2 = vm * vn - (v0 * v0 + v1 * v1 + v2 * v2 if m == n else 0.0)
+                A[m, n] = (1.0 if m == n else 0.0) + K + K2 * f
+        for i in range(3):
+            for m in range(3):
+                LG[i, m] = L[0, i, m] + L[1, i, 0] * A[m, 0] + L[1, i, 1] * A[m, 1] + L[1, i, 2] * A[m, 2]
+    else:
+        # Q: the Householder reflection taking a to b, Q = I - 2 w w^T / |w|^2, w = a - b
+        w0, w1, w2 = a0 - b0, a1 - b1, a2 - b2
+        ww = w0 * w0 + w1 * w1 + w2 * w2
+        inv = 2.0 / ww if ww > 0.0 else 0.0
+        for i in range(3):
+            # (L_1 Q^T)[i, m] = sum_n L_1[i, n] Q[m, n]
+            lw = (L[1, i, 0] * w0 + L[1, i, 1] * w1 + L[1, i, 2] * w2) * inv
+            LG[i, 0] = L[0, i, 0] + L[1, i, 0] - lw * w0
+            LG[i, 1] = L[0, i, 1] + L[1, i, 1] - lw * w1
+            LG[i, 2] = L[0, i, 2] + L[1, i, 2] - lw * w2
+    keep = -1
+    least = np.inf
+    for j in range(k):
+        sn = np.sqrt(S[j, 0] * S[j, 0] + S[j, 1] * S[j, 1] + S[j, 2] * S[j, 2])
+        su = abs(S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2) / sn
+        if su < least:
+            least = su
+            keep = j
+    for j in range(k):
+        if j == keep:
+            continue
+        sg = 1.0 if S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2 >= 0.0 else -1.0
+        for i in range(3):
+            LG[i, 0] += sg * S[j, i] * b0
+            LG[i, 1] += sg * S[j, i] * b1
+            LG[i, 2] += sg * S[j, i] * b2
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = LG[i, 0] * LG[j, 0] + LG[i, 1] * LG[j, 1] + LG[i, 2] * LG[j, 2]
+    for i in range(3):
+        for j in range(3):
+            LG[i, j] = A[i, j]  # keep A: the residual of the decomposition is measured against it
+    _jacobi3(A, V)
+    lam0, lam1, lam2 = A[0, 0], A[1, 1], A[2, 2]
+    resid = 0.0
+    for i in range(3):
+        for j in range(3):
+            e = V[i, 0] * lam0 * V[j, 0] + V[i, 1] * lam1 * V[j, 1] + V[i, 2] * lam2 * V[j, 2] - LG[i, j]
+            resid += e * e
+    dmin2 = min(lam0, lam1, lam2)
+    if not dmin2 > 0.0:
+        return -np.inf, u0, u1, u2
+    d0, d1, d2 = np.sqrt(lam0), np.sqrt(lam1), np.sqrt(lam2)
+    # local frame of the ellipsoid: c and the kept segment in the eigenvector basis
+    cx = V[0, 0] * c[0] + V[1, 0] * c[1] + V[2, 0] * c[2]
+    cy = V[0, 1] * c[0] + V[1, 1] * c[1] + V[2, 1] * c[2]
+    cz = V[0, 2] * c[0] + V[1, 2] * c[1] + V[2, 2] * c[2]
+    sx, sy, sz = 0.0, 0.0, 0.0
+    if keep >= 0:
+        sx = V[0, 0] * S[keep, 0] + V[1, 0] * S[keep, 1] + V[2, 0] * S[keep, 2]
+        sy = V[0, 1] * S[keep, 0] + V[1, 1] * S[keep, 1] + V[2, 1] * S[keep, 2]
+        sz = V[0, 2] * S[keep, 0] + V[1, 2] * S[keep, 1] + V[2, 2] * S[keep, 2]
+    ok, hv, v0, v1, v2, _x1, _x2 = fast_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
+    slack = GAP_TOL
+    if not ok:
+        hv, v0, v1, v2, _x1, _x2 = exhaustive_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
+        slack = 0.0
+    size = r + np.sqrt(cx * cx + cy * cy + cz * cz) + d0 + d1 + d2 + np.sqrt(sx * sx + sy * sy + sz * sz)
+    # | |L'^T v| - |L_G^T v| | <= |A' - A| / (|L'^T v| + |L_G^T v|) for the computed decomposition L'
+    lower = hv - slack * size - np.sqrt(resid) / np.sqrt(dmin2) - 4.0 * EPS * size
+    g0 = V[0, 0] * v0 + V[0, 1] * v1 + V[0, 2] * v2
+    g1 = V[1, 0] * v0 + V[1, 1] * v1 + V[1, 2] * v2
+    g2 = V[2, 0] * v0 + V[2, 1] * v1 + V[2, 2] * v2
+    return lower, g0, g1, g2
+
+
+@njit(cache=True, error_model="numpy")
+def penetrating_solve(c, r, L, S, k, tol, u_out, work):
+    """Certified ``min H`` of any two-ellipsoid pair (penetrating, touching or separated), or a refusal.
+
+    The best of the cheap starts (the centre line, the ellipsoids' axes, the kink points) is walked to
+    a stationary point ``u`` of ``H`` (:func:`_walk`, exact Newton); it is accepted when the witness
+    residual is below ``tol`` and :func:`inner_bound` proves ``min H >= H(u) - tol``. A failed bound
+    whose own minimiser is lower restarts the walk there.
+
+    Parameters
+    ----------
+    c, r, L, S, k, tol, u_out
+        As in :func:`separated_solve`.
+    work : array, shape (12, 3)
+        Work space; ``work[2, :k]`` holds the segments' multipliers on return.
+
+    Returns
+    -------
+    certified : bool
+    h : float
+        ``min H`` (``-distance``) when certified.
+    """
+    best = np.inf
+    s0, s1, s2 = 0.0, 0.0, 0.0
+    cn = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    if cn > 0.0:
+        s0, s1, s2 = -c[0] / cn, -c[1] / cn, -c[2] / cn
+        best = _h(c, r, L, S, k, s0, s1, s2)
+    for e in range(2):
+        for a in range(3):
+            v0, v1, v2 = _unit(L[e, 0, a], L[e, 1, a], L[e, 2, a])
+            for sg in (-1.0, 1.0):
+                hv = _h(c, r, L, S, k, sg * v0, sg * v1, sg * v2)
+                if hv < best:
+                    best = hv
+                    s0, s1, s2 = sg * v0, sg * v1, sg * v2
+    if k == 2:
+        n0 = S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]
+        n1 = S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]
+        n2 = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        if nn > 0.0:
+            for sg in (-1.0, 1.0):
+                hv = _h(c, r, L, S, k, sg * n0 / nn, sg * n1 / nn, sg * n2 / nn)
+                if hv < best:
+                    best = hv
+                    s0, s1, s2 = sg * n0 / nn, sg * n1 / nn, sg * n2 / nn
+    if not best < np.inf:
+        return False, best
+    for _ in range(MAX_DEEP_TRIES):
+        done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, s0, s1, s2, True, work)
+        if not done:
+            return False, best
+        h, witness, _xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
+        if not witness <= tol:
+            return False, h
+        lower, g0, g1, g2 = inner_bound(c, r, L, S, k, u0, u1, u2, False, work[3:12])
+        if not lower >= h - tol:
+            lower2, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, True, work[3:12])
+            if lower2 >= h - tol or lower2 > lower:
+                lower, g0, g1, g2 = lower2, q0, q1, q2
+        if lower >= h - tol:
+            u_out[0], u_out[1], u_out[2] = u0, u1, u2
+            return True, h
+        gn = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+        if not gn > 0.0:
+            return False, h
+        s0, s1, s2 = g0 / gn, g1 / gn, g2 / gn
+        if not _h(c, r, L, S, k, s0, s1, s2) < h - tol:
+            return False, h
+    return False, best
+
+
+@njit(cache=True, error_model="numpy")
+def fast_path_rows(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, tol, path):
+    """Which certified path takes each row of a packed two-ellipsoid batch (for counting fallbacks).
+
+    Parameters
+    ----------
+    cA, rA, RA, DA, sA, cB, rB, RB, DB, sB : arrays
+        As in :func:`separated_rows`.
+    tol : float
+        Relative tolerance of the certificates.
+    path : int array, shape (N,)
+        Written per row: 1 separated path, 2 penetrating path, 0 neither (the exhaustive search).
+    """
+    work = np.empty((WORK_ROWS, 3))
+    L = work[0:6].reshape((2, 3, 3))
+    c = work[6]
+    S = work[7:9]
+    u = work[9]
+    inner = work[10:22]
+    for i in range(path.shape[0]):
+        r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
+        ok, _h_sep, _gap = separated_solve(c, r, L, S, k, tol * scale, u, inner)
+        if ok:
+            path[i] = 1
+            continue
+        ok, _h_pen = penetrating_solve(c, r, L, S, k, tol * scale, u, inner)
+        path[i] = 2 if ok else 0

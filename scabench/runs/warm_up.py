@@ -1,7 +1,7 @@
 """Compiling the reference kernels before a command's work starts, as a visible progress step.
 
 On a fresh install (or after a kernel edit) numba compiles the kernels on first use, which takes
-minutes; the compiled code is then cached (see :mod:`reference_impl._kernels`) and later runs load it
+minutes; the compiled code is then cached (see :func:`reference_impl.kernel_cache_dir`) and later runs load it
 in seconds. A command compiles only the kernel groups it needs (:func:`groups_for`), several at once in
 separate processes when more than one is missing from the cache, then loads them into this process
 so that its forked workers inherit them.
@@ -106,9 +106,9 @@ def _run_group(group: str) -> str:
 
 
 def _stamp(group: str) -> Path:
-    from reference_impl._kernels import cache_dir
+    from reference_impl import kernel_cache_dir
 
-    return Path(cache_dir()) / f"scabench-warm-{group}"
+    return Path(kernel_cache_dir()) / f"scabench-warm-{group}"
 
 
 def is_cached(group: str) -> bool:

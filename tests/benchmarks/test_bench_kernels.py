@@ -10,6 +10,7 @@ groups.
 """
 
 import os
+import time
 
 import numpy as np
 import pytest
@@ -86,17 +87,15 @@ def test_exact_batch(benchmark, pair_batches, kind_a, kind_b):
 
 
 def _fallback_rate(A, B):
-    """Fraction of the rows the two-ellipsoid fast path does not certify (they run the exhaustive search)."""
+    """Fraction of the rows neither certified path takes (they run the exhaustive search)."""
     from reference_impl._kernels.support import CERTIFICATE_TOL
-    from reference_impl._kernels.two_ellipsoid import separated_rows
-    from reference_impl.distance import pack
+    from reference_impl._kernels.two_ellipsoid import fast_path_rows
 
-    pA = [np.ascontiguousarray(x) for x in pack(A)]
-    pB = [np.ascontiguousarray(x) for x in pack(B)]
-    n = len(A)
-    ok, gap, h = np.zeros(n, bool), np.empty(n), np.empty(n)
-    separated_rows(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], CERTIFICATE_TOL, ok, gap, h)
-    return float(1.0 - ok.mean())
+    pA = [np.ascontiguousarray(x) for x in ri.pack(A)]
+    pB = [np.ascontiguousarray(x) for x in ri.pack(B)]
+    path = np.zeros(len(A), np.int64)
+    fast_path_rows(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], CERTIFICATE_TOL, path)
+    return float((path == 0).mean())
 
 
 TWO_ELLIPSOID_KINDS = [p for p in ri.PAIR_KINDS if _two_ellipsoids(*p)]
@@ -106,7 +105,7 @@ TWO_ELLIPSOID_KINDS = [p for p in ri.PAIR_KINDS if _two_ellipsoids(*p)]
 @pytest.mark.parametrize("kind_a,kind_b", TWO_ELLIPSOID_KINDS, ids=["-".join(p) for p in TWO_ELLIPSOID_KINDS])
 def test_exact_two_split(benchmark, pair_batches, kind_a, kind_b, which):
     """Two-ellipsoid pairs apart: separated ones take the certified Newton path, penetrating ones the
-    exhaustive search (``fallback_rate``: the fraction that did)."""
+    certified inner-body path or else the exhaustive search (``fallback_rate``: the fraction that did)."""
     A, B = pair_batches(kind_a, kind_b, TWO_POOL)
     d = ri.signed_distance(A, B).distance
     idx = np.nonzero(d > 0 if which == "separated" else d < 0)[0][:TWO_SPLIT[which]]
@@ -179,3 +178,41 @@ def test_posture_one_call(benchmark, posture):
                                 coal_ns_per_call=peer * 1e3 / len(ia),
                                 coal_us_per_posture=peer, ratio_to_coal=us_min / peer, speedup_vs_coal=peer / us_min,
                                 pair_kinds=kinds, coal_geometry="primitives; elliptical capsules as Convex (fine)")
+
+
+# -- the public batch call against its own kernel -------------------------------------------------
+
+
+@pytest.mark.parametrize("reuse", ["out", "fresh"])
+def test_public_capsule_call(benchmark, pair_batches, reuse):
+    """``signed_distance(Capsule batch, Capsule batch)`` from outside, next to its kernel on the same
+    arrays in the same run (``ratio_to_kernel``): with ``out=`` (a result reused across calls) and with
+    fresh output arrays (between rounds the allocator may hand back pages already touched; a first
+    call in a process also pays for touching them, ``first_call_ns_per_pair``)."""
+    from reference_impl._kernels.segments import capsule_capsule_batch
+
+    A, B = pair_batches("capsule", "capsule", BATCH)
+    out = ri.empty_result(BATCH)
+    ri.signed_distance(A[:4], B[:4])
+    a, b = A.arrays(), B.arrays()
+    args = (a["a"], a["b"], a["radius"], b["a"], b["b"], b["radius"], *out)
+    t0 = time.perf_counter()
+    ri.signed_distance(A, B)  # fresh pages: nothing of this size was allocated before in this test
+    first = (time.perf_counter() - t0) / BATCH * 1e9
+    kernel = []
+    for _ in range(ROUNDS_CHEAP):
+        t0 = time.perf_counter()
+        capsule_capsule_batch(*args)
+        kernel.append(time.perf_counter() - t0)
+    benchmark.group = f"public capsule-capsule call, {reuse}"
+    if reuse == "out":
+        res = benchmark.pedantic(ri.signed_distance, args=(A, B), kwargs={"out": out}, rounds=ROUNDS_CHEAP,
+                                 iterations=1, warmup_rounds=1)
+        assert res is out
+    else:
+        res = benchmark.pedantic(ri.signed_distance, args=(A, B), rounds=ROUNDS_CHEAP, iterations=1)
+    assert np.array_equal(res.distance, ri.signed_distance(A, B).distance)
+    _record(benchmark, BATCH)  # its coal peer is test_exact_batch[capsule-capsule]'s; tracked against the kernel
+    kernel_ns = min(kernel) / BATCH * 1e9
+    benchmark.extra_info.update(kernel_ns_per_pair=kernel_ns, first_call_ns_per_pair=first,
+                                ratio_to_kernel=benchmark.extra_info["ns_per_pair_min"] / kernel_ns)
