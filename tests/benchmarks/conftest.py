@@ -7,33 +7,7 @@ import pytest
 
 import reference_impl as ri
 from reference_impl.distance import pack_volumes
-
-
-def random_rotations(rng, n):
-    q = rng.normal(size=(n, 4))
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        1,
-    )
-
-
-def body_sized_batch(kind, n, rng):
-    """N shapes of 1-50 cm placed within ~30 cm of the origin (a mix of gaps and penetrations)."""
-    c = rng.normal(size=(n, 3)) * 0.3
-    if kind == "sphere":
-        return ri.Sphere(c, rng.uniform(0.01, 0.2, n))
-    if kind == "capsule":
-        d = rng.normal(size=(n, 3)) * 0.1
-        return ri.Capsule(c - d, c + d, rng.uniform(0.01, 0.1, n))
-    if kind == "ellipsoid":
-        return ri.Ellipsoid(c, random_rotations(rng, n), rng.uniform(0.02, 0.2, (n, 3)))
-    return ri.EllipticalCapsule(c, random_rotations(rng, n), rng.uniform(0.02, 0.2, (n, 3)), rng.uniform(0, 0.2, n))
+from scabench.geometry import body_sized_batch
 
 
 @pytest.fixture(scope="session")
