@@ -10,7 +10,7 @@ The kernels are compiled on first use and cached on disk (``cache=True``) in
    Linux, ``~/Library/Caches/scabench/numba`` on macOS, ``%LOCALAPPDATA%\\scabench\\Cache\\numba`` on
    Windows,
 
-in a sub-folder keyed by a hash of every kernel source file and the numba version. numba's cache does
+in a sub-folder keyed by a hash of every kernel source file, the tolerances and the numba version. numba's cache does
 not notice when a jitted function *called* from another module changes, so a stale cache could
 silently run old code; with the key, any edit to any kernel starts a fresh cache. Never inside the
 installed package or the source tree.
@@ -47,7 +47,8 @@ def _user_cache_base() -> str:
 @cache
 def _source_key(numba_version: str) -> str:
     digest = hashlib.sha256(numba_version.encode())
-    for path in sorted(_HERE.glob("*.py")):
+    # the tolerances are compiled into the kernels as constants, so they are part of the key too
+    for path in [*sorted(_HERE.glob("*.py")), _HERE.parent / "tolerance.py"]:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
