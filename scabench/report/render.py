@@ -540,8 +540,6 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
     history : Path, optional
         A performance history (:mod:`scabench.perf.history`) for the performance-history section.
     """
-    from scabench.motion.dance import READINGS
-    from scabench.motion.data import CMU_CREDIT
     from scabench.motion.metrics import CUTOFF_HZ
     from scabench.perf.timing import PER_CALL_SAMPLE, PERF_REPEATS
     from scabench.report.claims import DEFAULT_THETA_DEG, claims_summary, dance_claims, paper_distance_claim
@@ -563,22 +561,7 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
     acc_table = accuracy_table(accuracy)
     names = list(dict.fromkeys(list(accuracy["backend"].astype(str)) if accuracy is not None and len(accuracy) else []))
     legend = backend_legend(names, accuracy)
-    dance_cols = ["scope", "clip", "collision_model", "variant", "frames", "max_penetration_m", "frames_in_collision",
-                  "penetration_integral_m_s", "jerk_rms_rad_s3", "jerk_rms_filtered_rad_s3",
-                  "correction_jerk_rms_filtered_rad_s3", "correction_events", "entry_jump_max_deg",
-                  "exit_jump_max_deg", "correction_steps_over_1deg", "tracking_rms_rad", "wrist_error_rms_m",
-                  "runtime_s"]
-    dance_t = dance
-    if dance is not None and len(dance):
-        at = dance[np.isclose(dance["theta_col_deg"], DEFAULT_THETA_DEG)] if "theta_col_deg" in dance else dance
-        dance_t = _to_mm(at[[c for c in dance_cols if c in at.columns]],
-                         {"max_penetration_m": "max_penetration_mm", "penetration_integral_m_s": "penetration_integral_mm_s",
-                          "wrist_error_rms_m": "wrist_error_rms_mm"})
-    hunt_t = _to_mm(hunt, {"worst_abs_error": "worst_abs_error_mm", "reference_distance": "reference_distance_mm",
-                           "backend_distance": "backend_distance_mm", "minimal_abs_error": "minimal_abs_error_mm"})
-    readings = pd.DataFrame([{"reading": r.name, "rests on": r.rests_on} for r in READINGS.values()])
-    skipped = pd.DataFrame(manifest["skipped"] + [{"section": f["kind"], "what": f["key"], "why": f["error"]}
-                                                  for f in manifest["unit_failures"]])
+    dance_t, hunt_t, readings, skipped = _display_tables(manifest, hunt, dance)
     B = Block
     blocks = _summary_blocks(acc_table, legend, perf, all_claims, accuracy, hunt)
     blocks += [
@@ -643,8 +626,9 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
                f"{PERF_REPEATS} runs each, on random pairs of the accuracy suite's sizes: the exact batch kernels "
                "(`kernel_ns_per_pair`) and the paper variant per pair of a batch, coal's raw `coal.distance` call "
                "(`coal_ns_per_pair`, geometry built beforehand; `coal_over_kernel` = coal / kernel, above 1 the "
-               f"kernel is faster) and, where present, each library per call through its adapter on {PER_CALL_SAMPLE} "
-               "pairs (`*_ns_per_call`). Empty cells: the library has no model of the pair (or is not installed)."),
+               "kernel is faster) and each other library's own query per call (`*_ns_per_call`, its objects built "
+               f"beforehand, on a hundredth of the pairs, at most {PER_CALL_SAMPLE}). Empty cells: the library has "
+               "no model of the pair, is not installed or is not among the run's backends."),
         B("table", table=perf),
         B("figure", figure="performance"),
     ]
@@ -653,6 +637,13 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
     blocks += _history_blocks(history, history_table)
     blocks += [B("h2", "Skipped"), B("table", table=skipped)]
     blocks = [b for b in blocks if not (b.kind == "p" and not b.text)]
+
+    _write_pages(out, manifest, blocks, figs)
+
+
+def _write_pages(out: Path, manifest: dict, blocks: list, figs: dict) -> None:
+    """report.md and the self-contained report.html: provenance, contents, the blocks, the raw files."""
+    from scabench.motion.data import CMU_CREDIT
 
     git = manifest["git"]
     v = manifest["versions"]
@@ -679,3 +670,27 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
     page = ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>scabench report: "
             f"{html.escape(out.name)}</title><style>{style}</style></head><body>" + "\n".join(body) + "</body></html>\n")
     atomic_write_text(out / "report.html", page)
+
+
+def _display_tables(manifest: dict, hunt, dance) -> tuple:
+    """The dance table at the default theta_col and the hunt table, in mm; the readings; what was skipped."""
+    from scabench.motion.dance import READINGS
+    from scabench.report.claims import DEFAULT_THETA_DEG
+
+    dance_cols = ["scope", "clip", "collision_model", "variant", "frames", "max_penetration_m", "frames_in_collision",
+                  "penetration_integral_m_s", "jerk_rms_rad_s3", "jerk_rms_filtered_rad_s3",
+                  "correction_jerk_rms_filtered_rad_s3", "correction_events", "entry_jump_max_deg",
+                  "exit_jump_max_deg", "correction_steps_over_1deg", "tracking_rms_rad", "wrist_error_rms_m",
+                  "runtime_s"]
+    dance_t = dance
+    if dance is not None and len(dance):
+        at = dance[np.isclose(dance["theta_col_deg"], DEFAULT_THETA_DEG)] if "theta_col_deg" in dance else dance
+        dance_t = _to_mm(at[[c for c in dance_cols if c in at.columns]],
+                         {"max_penetration_m": "max_penetration_mm", "penetration_integral_m_s": "penetration_integral_mm_s",
+                          "wrist_error_rms_m": "wrist_error_rms_mm"})
+    hunt_t = _to_mm(hunt, {"worst_abs_error": "worst_abs_error_mm", "reference_distance": "reference_distance_mm",
+                           "backend_distance": "backend_distance_mm", "minimal_abs_error": "minimal_abs_error_mm"})
+    readings = pd.DataFrame([{"reading": r.name, "rests on": r.rests_on} for r in READINGS.values()])
+    skipped = pd.DataFrame(manifest["skipped"] + [{"section": f["kind"], "what": f["key"], "why": f["error"]}
+                                                  for f in manifest["unit_failures"]])
+    return dance_t, hunt_t, readings, skipped
