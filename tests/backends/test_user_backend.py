@@ -34,7 +34,8 @@ BUDGET = 25
 SEED = 0
 EXPECTED_FAILURES = {"sign", "witness"}
 EXPECTED_PASSES = {"symmetry", "rigid_motion", "lipschitz", "zero_length_capsule"}
-SUBPROCESS_TIMEOUT_S = 120
+#: Only a guard against a hung command: a first run on a cold kernel cache compiles for minutes.
+SUBPROCESS_TIMEOUT_S = 1800
 
 
 @pytest.fixture(autouse=True)
