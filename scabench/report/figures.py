@@ -670,7 +670,7 @@ def performance_figure(perf) -> Rendered:
     series = {c: lab for c, lab in PERF_SERIES.items() if c in perf.columns}
     for c in perf.columns:
         if c.endswith("_ns_per_call"):
-            series[c] = f"{c[: -len('_ns_per_call')]}, through the adapter (per call)"
+            series[c] = f"{c[: -len('_ns_per_call')]}, library call"
     pairs = perf["pair"].astype(str).tolist()
     fig = _new_figure(figsize=(10.5, 4.8))
     ax = fig.add_subplot(1, 1, 1)
