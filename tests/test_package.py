@@ -152,8 +152,8 @@ def test_kernel_cache_follows_the_users_numba_variable(tmp_path):
 
 def test_default_families_include_the_users_found_cases(tmp_path, monkeypatch):
     monkeypatch.setenv(resources.DATA_DIR_ENV_VAR, str(tmp_path))
-    from scabench.cases import default_family_paths, load_family
-    from scabench.found import save_found_case
+    from scabench.verify.cases import default_family_paths, load_family
+    from scabench.verify.found import save_found_case
 
     shipped = default_family_paths()
     assert all(p.parent in (resources.families_dir(), resources.shipped_found_dir()) for p in shipped)

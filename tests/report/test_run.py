@@ -37,7 +37,8 @@ from scabench.verify.hunt import NOISE_M
 
 PNG = b"\x89PNG\r\n\x1a\n"
 QUICK_CLIP = "cmu_131_01_start_walk_stop"
-FIGURES = ("fig1_humanoid", "fig3_arm_torso", "fig4_postures", "fig5_no_joining", "fig6_joining", "errors", "timing")
+FIGURES = ("fig1_humanoid", "fig3_arm_torso", "fig4_postures", "fig5_no_joining", "fig6_joining", "errors",
+           "error_vs_resolution", "performance")
 SECTIONS = ("The paper's claims, checked", "Accuracy against the exact reference", "Hunter findings",
             "Dance case study", "Performance (same run)", "Skipped")
 #: Not a time limit on the run: only how long the kill test waits for the first finished units
@@ -412,6 +413,8 @@ def report_without_data(tmp_path_factory):
     """A forced quick run over an old report, with no clip anywhere and coal 'not installed'."""
     import scabench.backends
     import scabench.motion.data
+    import scabench.perf.timing
+    import scabench.report.plan
     from scabench.backends import BackendUnavailable
 
     root = tmp_path_factory.mktemp("nodata")
@@ -434,7 +437,8 @@ def report_without_data(tmp_path_factory):
         mp.setenv("SCABENCH_DATA", str(empty))
         mp.setattr(scabench.motion.data, "cache_dir", lambda: empty / "cache")
         mp.setattr(scabench.motion.data, "_download", no_download)
-        mp.setattr(scabench.backends, "get_backend", get_backend)
+        for module in (scabench.backends, scabench.report.plan, scabench.perf.timing):  # each binds the name
+            mp.setattr(module, "get_backend", get_backend)
         code, out, err = run_cli(quick_run_args(root, "nodata", "--force"))
     return old, code, out, err
 

@@ -92,7 +92,7 @@ def make_slow():
     return Sleepy(SLOW_QUERY_S, always=True)
 
 
-HERE = "test_hunt"  # importable: pytest puts tests/ on sys.path (rootdir conftest)
+HERE = __name__  # importable by this name in the watched worker: pytest put its root on sys.path
 
 
 def test_a_query_that_never_returns_is_a_timeout_finding_and_the_hunt_goes_on(tmp_path):

@@ -235,7 +235,7 @@ def make_exiting():
     return Misbehaving("exit")
 
 
-HERE = "test_properties_runner"  # importable: pytest puts tests/ on sys.path (rootdir conftest)
+HERE = __name__  # importable by this name in the watched worker: pytest put its root on sys.path
 
 
 def test_marker_outcomes_are_skipped_and_counted_never_zero(tmp_path):
