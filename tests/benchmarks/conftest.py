@@ -1,4 +1,4 @@
-"""Benchmark fixtures: seeded batches per pair type, built once per session (coal peers: peers.py)."""
+"""Benchmark fixtures: seeded batches per pair type, built once per run (coal peers: peers.py)."""
 
 import zlib
 
@@ -10,7 +10,7 @@ from reference_impl.distance import pack_volumes
 from scabench.geometry import body_sized_batch
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def pair_batches():
     """Seeded batches per pair type: ``get(kind_a, kind_b, n)``."""
     cache = {}
@@ -26,7 +26,7 @@ def pair_batches():
     return get
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def split_batches(pair_batches):
     """``get(kind_a, kind_b, n, which)``: the separated or penetrating pairs of a larger batch."""
     cache = {}
@@ -44,7 +44,7 @@ def split_batches(pair_batches):
     return get
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def posture():
     """The humanoid's volumes in one posture (arms raised forward and crossing, legs apart)."""
     humanoid = pytest.importorskip("scabench.motion.humanoid.model")

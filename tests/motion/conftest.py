@@ -5,7 +5,7 @@ import pytest
 from scabench.motion.data import ClipNotFoundError, load_clip
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def shipped_clip():
     """Load a registered clip from a local copy (never downloads); skip if there is none."""
     cache = {}
