@@ -9,6 +9,7 @@ from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
 from . import paper
+from .compile import compile_part
 from ._kernels import cache_dir as kernel_cache_dir
 from .distance import (
     empty_result,
@@ -47,5 +48,6 @@ __all__ = [
     "tol",
     "PAIR_KINDS",
     "kernel_cache_dir",
+    "compile_part",
     "__version__",
 ]

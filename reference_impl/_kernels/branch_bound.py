@@ -246,7 +246,7 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol):
     """
     heap = np.empty(HEAP_CAPACITY)
     cells = np.empty((HEAP_CAPACITY, 4))  # face, s0, t0, size
-    n = 0
+    n = np.intp(0)  # not a literal 0: numba would compile the callees once more, for Literal[int](0)
     scratch = np.empty((18, 3))
     examined = 0
     step = 2.0 / START_CELLS

@@ -219,7 +219,7 @@ def _begin(C, R, D, hh, P0, P1, r, i, S, j, Q, c):
 def _block(C, R, D, h, P0, P1, r, sg, dist, pa, pb, normal, start, S, Q, lrow):
     """Rows ``start .. start + BLOCK`` (fewer at the end) of :func:`ec_round_batch`."""
     m = min(BLOCK, dist.shape[0] - start)
-    c = 0
+    c = np.intp(0)  # not a literal 0: numba would compile the callees once more, for Literal[int](0)
     for j in range(m):
         before = c
         c = _begin(C, R, D, h, P0, P1, r, start + j, S, j, Q, c)

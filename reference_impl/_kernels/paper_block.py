@@ -197,7 +197,7 @@ def _block(center, R, D, h, p0, p1, r, dist, pa, pb, normal, start, S, Q, lrow, 
         S[_P1X * BLOCK + j], S[_P1Y * BLOCK + j], S[_P1Z * BLOCK + j] = p1[i, 0], p1[i, 1], p1[i, 2]
         S[_RAD * BLOCK + j] = r[i]
     _candidates(S)  # rows m.. of a last short block hold stale values, computed and unused
-    c = 0
+    c = np.intp(0)  # not a literal 0: numba would compile the callees once more, for Literal[int](0)
     for j in range(m):
         S[_BEST * BLOCK + j] = np.inf
         S[_BEST_K * BLOCK + j] = 5.0

@@ -91,15 +91,15 @@ def _sym2_eig(a, b, d, V, lam):
 
 
 @njit(cache=True)
-def _kink_points(c, r, L, ne, S, best, ubest):
+def _kink_points(c, r, L, ne, S, k, best, ubest):
     w = np.empty(3)
     cross3(S[0], S[1], w)
     if norm3(w) > 1e-12 * norm3(S[0]) * norm3(S[1]):
         Lb = np.empty((2, 3, 3))
         for i in range(ne):
             Lb[i] = L[i]
-        best = _consider(w, c, r, Lb, ne, S, 2, best, ubest)
-        best = _consider(-w, c, r, Lb, ne, S, 2, best, ubest)
+        best = _consider(w, c, r, Lb, ne, S, k, best, ubest)
+        best = _consider(-w, c, r, Lb, ne, S, k, best, ubest)
     return best
 
 
@@ -353,7 +353,7 @@ def _search(c, r, R, L, S, k, scale, ubest):
             for sg in (-1.0, 1.0):
                 best = _consider(sg * R[e, :, a], c, r, L, 2, S, k, best, ubest)
     if k == 2:
-        best = _kink_points(c, r, L, 2, S, best, ubest)
+        best = _kink_points(c, r, L, 2, S, k, best, ubest)
     best = _polish(c, r, L, 2, S, k, best, ubest)
     # The starts are heuristics when the bodies penetrate: certify the global minimum, then polish
     # the direction in its basin (the certificate gets the value, Newton the last bits).
@@ -372,7 +372,7 @@ def _settle(c, r, L, ne, S, k, best, ubest, tie):
     """
     u = np.empty(3)
     w = np.empty(3)
-    near = -1
+    near = np.intp(-1)  # not a literal: numba would compile the callees once more, for Literal[int](-1)
     for j in range(k):
         if abs(dot3(S[j], ubest)) <= 1e-7 * norm3(S[j]):
             near = j

@@ -170,7 +170,8 @@ def separated_solve(c, r, L, S, k, tol, u_out, work):
         if hv < best:
             best = hv
             u0, u1, u2 = q0, q1, q2
-    done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, u0, u1, u2, False, work)
+    # np.bool_, not a literal: numba would compile _walk (and inner_bound) once for each value of the flag
+    done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, u0, u1, u2, np.bool_(False), work)
     if not done:
         return False, best, -1.0
     h, witness, xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
@@ -784,15 +785,15 @@ def penetrating_solve(c, r, L, S, k, tol, u_out, work):
     if not best < np.inf:
         return False, best
     for _ in range(MAX_DEEP_TRIES):
-        done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, s0, s1, s2, True, work)
+        done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, s0, s1, s2, np.bool_(True), work)
         if not done:
             return False, best
         h, witness, _xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
         if not witness <= tol:
             return False, h
-        lower, g0, g1, g2 = inner_bound(c, r, L, S, k, u0, u1, u2, False, work[3:12])
+        lower, g0, g1, g2 = inner_bound(c, r, L, S, k, u0, u1, u2, np.bool_(False), work[3:12])
         if not lower >= h - tol:
-            lower2, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, True, work[3:12])
+            lower2, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, np.bool_(True), work[3:12])
             if lower2 >= h - tol or lower2 > lower:
                 lower, g0, g1, g2 = lower2, q0, q1, q2
         if lower >= h - tol:

@@ -4,7 +4,9 @@ On a fresh install (or after a kernel edit) numba compiles the kernels on first 
 minutes; the compiled code is then cached (see :func:`reference_impl.kernel_cache_dir`) and later runs load it
 in seconds. A command compiles only the kernel groups it needs (:func:`groups_for`), several at once in
 separate processes when more than one is missing from the cache, then loads them into this process
-so that its forked workers inherit them.
+so that its forked workers inherit them. The longest group, two-ellipsoid, has its solver compiled
+first in a process of its own (:func:`reference_impl.compile_part`) while the other groups compile,
+so that its batch kernel then loads the solver from the cache.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import multiprocessing
 import os
 import sys
 from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
@@ -23,9 +25,11 @@ __all__ = ["GROUPS", "groups_for", "compile_kernels", "is_cached", "warm_up_kern
 #: Kernel groups: one compiled batch kernel each, named by what it computes.
 GROUPS = ("sphere-sphere", "sphere-capsule", "capsule-capsule", "one-ellipsoid", "two-ellipsoid", "paper-round",
           "paper-ellipsoid")
-#: Longest compilation first, so that the slowest one starts at once.
-_ORDER = ("two-ellipsoid", "one-ellipsoid", "paper-ellipsoid", "capsule-capsule", "sphere-capsule", "paper-round",
-          "sphere-sphere")
+#: A group's part compiled before it, in another process when there are several (see the module docstring).
+_PART_OF = {"two-ellipsoid": "two-ellipsoid-solver"}
+#: Longest compilation first, so that the slowest one starts at once (a group waits for its part).
+_ORDER = ("two-ellipsoid-solver", "two-ellipsoid", "one-ellipsoid", "paper-ellipsoid", "capsule-capsule",
+          "sphere-capsule", "paper-round", "sphere-sphere")
 _ROUND = ("sphere", "capsule")
 
 
@@ -92,9 +96,13 @@ def _sample(kind: str, rng) -> object:
 
 
 def _run_group(group: str) -> str:
-    """Call the group's kernel once (compiling it, or loading it from the cache)."""
+    """Call the group's kernel once (compiling it, or loading it from the cache); a part: compile it."""
     import reference_impl as ri
+    from reference_impl.compile import PARTS
 
+    if group in PARTS:
+        ri.compile_part(group)
+        return group
     rng = np.random.default_rng(0)
     kind_a, kind_b = _SAMPLE_PAIR[group]
     A, B = _sample(kind_a, rng), _sample(kind_b, rng)
@@ -154,38 +162,58 @@ def compile_kernels(groups: Iterable[str] | None = None, progress: bool = True, 
     unknown = sorted(set(groups) - set(GROUPS))
     if unknown:
         raise ValueError(f"unknown kernel group(s) {', '.join(unknown)}; known: {', '.join(GROUPS)}")
-    cold = [g for g in _ORDER if g in groups and not is_cached(g)]
+    cold = [g for g in groups if not is_cached(g)]
+    parts = {_PART_OF[g] for g in cold if g in _PART_OF and not is_cached(_PART_OF[g])}
+    tasks = [t for t in _ORDER if t in cold or t in parts]
     if workers is None:
-        usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        workers = usable
-    workers = max(1, min(workers, len(cold)))
-    if cold:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    workers = max(1, min(workers, len(tasks)))
+    if tasks:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(cold), desc="compiling kernels (first run only)", unit="group", file=sys.stderr,
+        bar = tqdm(total=len(tasks), desc="compiling kernels (first run only)", unit="step", file=sys.stderr,
                    disable=not progress, leave=True)
         try:
-            if workers > 1:
-                # spawn: the compiling processes start clean and only write numba's cache
-                ctx = multiprocessing.get_context("spawn")
-                with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-                    for done in as_completed([pool.submit(_run_group, g) for g in cold]):
-                        group = done.result()
-                        _mark(group)
-                        bar.set_postfix_str(group)
-                        bar.update()
-            else:
-                for group in cold:
-                    _run_group(group)
-                    _mark(group)
-                    bar.set_postfix_str(group)
-                    bar.update()
+            _compile_tasks(tasks, workers, bar)
         finally:
             bar.close()
     for group in groups:
         _run_group(group)  # from the cache now
         _mark(group)
     return cold
+
+
+def _compile_tasks(tasks: list[str], workers: int, bar) -> None:
+    """Compile ``tasks`` (groups and parts, in priority order), a group only after its part is done."""
+    done: set[str] = set()
+
+    def finished(task: str) -> None:
+        done.add(task)
+        _mark(task)
+        bar.set_postfix_str(task)
+        bar.update()
+
+    def ready(task: str) -> bool:
+        part = _PART_OF.get(task)
+        return part is None or part not in tasks or part in done
+
+    pending = list(tasks)
+    if workers == 1:
+        for task in pending:  # _ORDER puts every part before its group
+            _run_group(task)
+            finished(task)
+        return
+    # spawn: the compiling processes start clean and only write numba's cache
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        running = {}
+        while pending or running:
+            for task in [t for t in pending if ready(t)][:workers - len(running)]:
+                pending.remove(task)
+                running[pool.submit(_run_group, task)] = task
+            completed, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in completed:
+                future.result()
+                finished(running.pop(future))
 
 
 def warm_up_kernels(groups: Iterable[str] | None = None, progress: bool = False) -> None:
