@@ -18,36 +18,10 @@ import threading
 from pathlib import Path
 
 from scabench.motion.data import ClipNotFoundError
+from scabench.verify.defaults import ACCURACY_PEERS
 
 __all__ = ["main", "build_parser"]
 
-DEFAULT_ACCURACY_BACKENDS = (
-    "paper",
-    "fcl",
-    "fcl-unsigned",
-    "coal",
-    "fcl-mesh@coarse",
-    "fcl-mesh@medium",
-    "fcl-mesh@fine",
-    "fcl-hull@coarse",
-    "fcl-hull@medium",
-    "fcl-hull@fine",
-    "coal-mesh@coarse",
-    "coal-mesh@medium",
-    "coal-mesh@fine",
-    "coal-hull@coarse",
-    "coal-hull@medium",
-    "coal-hull@fine",
-    "mujoco",
-    "pybullet",
-    "pybullet-hull@medium",
-    "drake",
-    "drake-hull@medium",
-    "distance3d-gjk",
-    "distance3d-gjk-epa",
-    "distance3d-gjk-mpr",
-    "distance3d-hull@medium",
-)
 
 
 def _int_at_least(minimum: int):
@@ -139,7 +113,7 @@ def _cmd_accuracy(args) -> int:
     if not families:
         raise ValueError("no case families to evaluate: the shipped cases/families folder is empty or missing "
                          "(reinstall scabench) and --cases names none")
-    backends = list(args.backends or DEFAULT_ACCURACY_BACKENDS)
+    backends = list(args.backends or ACCURACY_PEERS)
     if args.quick and not args.backends:  # backends named on the command line are kept
         backends = [b for b in backends if "@" not in b or b.endswith("@medium")]
     per_category = args.per_category if args.per_category is not None else (3 if args.quick else None)

@@ -17,6 +17,7 @@ import pytest
 
 from scabench import cli
 from scabench.backends import BUILTIN_BACKENDS, TESSELLATED_BACKENDS, available_backends
+from scabench.verify.defaults import ACCURACY_PEERS
 
 COMMANDS = ("accuracy", "hunt", "properties", "dance", "run", "backends")
 #: Modules that the parser and ``--help`` must not load (slow imports; collision libraries that may be missing).
@@ -65,8 +66,8 @@ def test_defaults_of_the_work_commands():
 
 def test_default_accuracy_backends_are_built_in_names():
     known = set(available_backends(levels=True))
-    assert set(cli.DEFAULT_ACCURACY_BACKENDS) <= known
-    assert len(set(cli.DEFAULT_ACCURACY_BACKENDS)) == len(cli.DEFAULT_ACCURACY_BACKENDS)
+    assert set(ACCURACY_PEERS) <= known
+    assert len(set(ACCURACY_PEERS)) == len(ACCURACY_PEERS)
 
 
 @pytest.mark.parametrize("command", [[], *([c] for c in COMMANDS)], ids=lambda c: " ".join(c) or "scabench")

@@ -138,10 +138,9 @@ def test_random_rotations_are_seeded_rotations():
 
 
 def test_one_random_rotation_is_the_batch_of_one_up_to_rounding():
-    """The same four normal draws (the generator ends in the same state), but not always the same bits:
-    the single call normalises with ``norm(q)``, the batch with ``norm(q, axis=1)``, which round
-    differently (about 1 seed in 8 differs, by at most a few ulp)."""
-    bit_equal = 0
+    """The same four normal draws (the generator ends in the same state), but not necessarily the same
+    bits: the single call normalises with ``norm(q)``, the batch with ``norm(q, axis=1)``, which may round
+    differently by a few ulp (whether they do depends on numpy's vectorised code paths on the CPU)."""
     for seed in range(64):
         rng_one, rng_batch = np.random.default_rng(seed), np.random.default_rng(seed)
         one = random_rotation(rng_one)
@@ -149,8 +148,6 @@ def test_one_random_rotation_is_the_batch_of_one_up_to_rounding():
         assert batch.shape == (1, 3, 3)
         np.testing.assert_allclose(batch[0], one, rtol=0, atol=4e-15)
         assert rng_one.bit_generator.state == rng_batch.bit_generator.state
-        bit_equal += bool(np.array_equal(batch[0], one))
-    assert 0 < bit_equal < 64  # neither always equal nor never: the difference is the normalisation's rounding
 
 
 def test_batched_rotations_are_successive_single_draws():

@@ -33,7 +33,7 @@ from pathlib import Path
 from scabench.atomic import atomic_write_text
 from scabench.runs.machine import describe_machine
 
-__all__ = ["DEFAULT_HISTORY", "SUITES", "make_record", "check_record", "read_history", "append_record",
+__all__ = ["DEFAULT_HISTORY", "SUITES", "RENAMED", "make_record", "check_record", "read_history", "append_record",
            "record_from_benchmarks", "records_from_baselines", "history_table", "main"]
 
 #: The committed history (relative to the repository root).
@@ -42,6 +42,9 @@ DEFAULT_HISTORY = Path("tests/benchmarks/history.jsonl")
 SUITES = ("full", "quick")
 _COMMIT = re.compile(r"^[0-9a-f]{7,40}$")
 _BASELINE_PATHS = ("tests/benchmarks/baseline.json",)
+#: Benchmarks renamed since they were recorded (old name -> current name): the records keep the name
+#: they were written with, the table shows one line per benchmark.
+RENAMED = {"test_dance_full_clip[ours]": "test_dance_full_clip[iterate+smooth_join]"}
 
 
 def _number(value, what: str, *, optional: bool) -> float | None:
@@ -209,8 +212,8 @@ def history_table(records: list[dict]):
     Returns
     -------
     pandas.DataFrame
-        Columns ``order`` (record index), ``commit`` (short), ``date``, ``suite``, ``benchmark``,
-        ``kernel_ns``, ``coal_ns``, ``ratio``, ``machine`` (the CPU, or "not recorded").
+        Columns ``order`` (record index), ``commit`` (short), ``date``, ``suite``, ``benchmark`` (the
+        current name, see :data:`RENAMED`), ``kernel_ns``, ``coal_ns``, ``ratio``, ``machine`` (the CPU, or "not recorded").
     """
     import pandas as pd
 
@@ -219,7 +222,7 @@ def history_table(records: list[dict]):
         cpu = (r["machine"] or {}).get("cpu") or "not recorded"
         for name, e in r["benchmarks"].items():
             rows.append({"order": k, "commit": r["commit"][:7], "date": r["date"], "suite": r["suite"],
-                         "benchmark": name, **e, "machine": cpu})
+                         "benchmark": RENAMED.get(name, name), **e, "machine": cpu})
     return pd.DataFrame(rows, columns=["order", "commit", "date", "suite", "benchmark", "kernel_ns", "coal_ns",
                                        "ratio", "machine"])
 

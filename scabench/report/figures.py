@@ -605,7 +605,7 @@ def error_vs_resolution_figure(rows) -> Rendered:
     t["bound_mm"] = 1e3 * (t["hausdorff_a"].astype(float) + t["hausdorff_b"].astype(float))
     t["err_mm"] = 1e3 * t["abs_error"].astype(float)
     kinds = (("mesh", "BVH triangle mesh"), ("hull", "convex hull (GJK/EPA)"))
-    fig = _new_figure(figsize=(10.5, 4.6))
+    fig = _new_figure(figsize=(10.5, 6.4))
     axes = fig.subplots(1, 2, sharey=True, squeeze=False)[0]
     for ax, (kind, label) in zip(axes, kinds, strict=True):
         sub = t[t["library"].str.contains("hull") == (kind == "hull")]
@@ -641,7 +641,8 @@ def error_vs_resolution_figure(rows) -> Rendered:
         ax.set_xlabel("vertices per shape (mean over the pair)")
         ax.set_title(label, fontsize=10, pad=14)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, loc="lower left")
+        # below the panel: inside it, a legend of several libraries covers their points
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     axes[0].set_ylabel("|error| against the exact reference [mm]")
     fig.suptitle(title)
     fig.tight_layout()

@@ -15,19 +15,13 @@ from scabench.motion.dance_units import THETA_SWEEP_DEG, clip_label, continuity_
 from scabench.perf.timing import per_call_peers, perf_unit
 from scabench.runs.units import Unit
 from scabench.verify.accuracy import accuracy_units
+from scabench.verify.defaults import ACCURACY_PEERS
 from scabench.verify.hunt import hunt_unit
 
 __all__ = ["REPORT_BACKENDS", "HUNT_BACKENDS", "HUNT_PAIRS", "plan_units", "SuiteOptions"]
 
-#: Backends of the report's accuracy section (every peer, three tessellation levels of the hulls).
-REPORT_BACKENDS = (
-    "reference", "paper", "fcl", "fcl-unsigned", "coal", "mujoco",
-    "coal-hull@coarse", "coal-hull@medium", "coal-hull@fine", "coal-mesh@medium",
-    "fcl-hull@medium", "fcl-mesh@medium",
-    # the other peers, their hulls at one level only (the level study is coal's and FCL's)
-    "pybullet", "drake", "distance3d-gjk", "distance3d-gjk-epa", "distance3d-gjk-mpr",
-    "pybullet-hull@medium", "drake-hull@medium", "distance3d-hull@medium",
-)
+#: Backends of the report's accuracy section: the reference (against itself, the zero line) and every peer.
+REPORT_BACKENDS = ("reference", *ACCURACY_PEERS)
 QUICK_BACKENDS = ("reference", "paper", "fcl", "coal", "coal-hull@medium")
 #: The report's hunts. Every query runs in a watched worker (:mod:`scabench.verify.watchdog`), so a
 #: library call that never returns on a shrunk, degenerate pair is recorded as a finding.

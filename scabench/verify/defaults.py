@@ -4,7 +4,7 @@ Light on purpose (no numba, pandas or hypothesis), so that building the command-
 ``scabench --help``, does not load the verifiers.
 """
 
-__all__ = ["DEFAULT_CALL_TIMEOUT_S", "WARM_UP_TIMEOUT_S", "DEFAULT_TIME_LIMIT_S", "PROPERTIES", "DEFAULT_BUDGET"]
+__all__ = ["ACCURACY_PEERS", "DEFAULT_CALL_TIMEOUT_S", "WARM_UP_TIMEOUT_S", "DEFAULT_TIME_LIMIT_S", "PROPERTIES", "DEFAULT_BUDGET"]
 
 #: A single backend query running longer than this (seconds) is reported as hung (after the
 #: warm-up, one query of the built-in backends takes microseconds to milliseconds).
@@ -18,3 +18,15 @@ DEFAULT_TIME_LIMIT_S = 120.0
 PROPERTIES = ("symmetry", "sign", "rigid_motion", "lipschitz", "witness", "zero_length_capsule")
 #: Default hypothesis examples per property and pair type.
 DEFAULT_BUDGET = 100
+#: The peers ``scabench accuracy`` and the report compare with the reference, in table order: every
+#: library's primitives, and coal's and FCL's hulls and meshes at three tessellation levels (the
+#: error-against-resolution study); the other libraries' hulls at one level.
+ACCURACY_PEERS = (
+    "paper", "fcl", "fcl-unsigned", "coal", "mujoco", "pybullet", "drake",
+    "distance3d-gjk", "distance3d-gjk-epa", "distance3d-gjk-mpr",
+    "coal-hull@coarse", "coal-hull@medium", "coal-hull@fine",
+    "coal-mesh@coarse", "coal-mesh@medium", "coal-mesh@fine",
+    "fcl-hull@coarse", "fcl-hull@medium", "fcl-hull@fine",
+    "fcl-mesh@coarse", "fcl-mesh@medium", "fcl-mesh@fine",
+    "pybullet-hull@medium", "drake-hull@medium", "distance3d-hull@medium",
+)

@@ -4,7 +4,14 @@ import json
 
 import pytest
 
-from scabench.perf.history import append_record, history_table, make_record, read_history, record_from_benchmarks
+from scabench.perf.history import (
+    RENAMED,
+    append_record,
+    history_table,
+    make_record,
+    read_history,
+    record_from_benchmarks,
+)
 
 COMMIT = "0123456789abcdef0123456789abcdef01234567"
 
@@ -66,3 +73,13 @@ def test_committed_history_reads():
     path = Path(__file__).resolve().parents[2] / "tests" / "benchmarks" / "history.jsonl"
     records = read_history(path)
     assert records and all(len(r["commit"]) == 40 for r in records)
+
+
+def test_a_renamed_benchmark_continues_under_its_current_name():
+    old, new = next(iter(RENAMED.items()))
+    entry = {"kernel_ns": 20.0, "coal_ns": 40.0, "ratio": 0.5}
+    records = [make_record(COMMIT, "2026-01-01T00:00:00+00:00", "full", {old: entry}, None, "test"),
+               make_record(COMMIT, "2026-01-02T00:00:00+00:00", "full", {new: entry}, None, "test")]
+    table = history_table(records)
+    assert list(table["benchmark"]) == [new, new]
+    assert records[0]["benchmarks"] == {old: entry}  # the records keep the name they were written with
