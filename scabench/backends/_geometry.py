@@ -23,6 +23,8 @@ __all__ = [
     "Frame",
     "local_frame",
     "bounding_sphere",
+    "bounding_reach",
+    "primitive_kind",
     "outward_normal",
     "support_local",
 ]
@@ -116,6 +118,20 @@ def bounding_sphere(shape: Shape) -> tuple[np.ndarray, float]:
         return 0.5 * (a + b), float(0.5 * np.sqrt(d @ d) + shape.radius)
     extra = float(shape.half_length) if isinstance(shape, EllipticalCapsule) else 0.0
     return np.asarray(shape.center), float(np.max(shape.semi_axes) + extra)
+
+
+def bounding_reach(A: Shape, B: Shape) -> float:
+    """``|c_A - c_B| + R_A + R_B`` of the two bounding balls: no distance of the pair exceeds it in magnitude."""
+    ca, ra = bounding_sphere(A)
+    cb, rb = bounding_sphere(B)
+    return float(np.linalg.norm(cb - ca)) + ra + rb
+
+
+def primitive_kind(shape: Shape, frame: Frame) -> str:
+    """The shape's kind, with a zero-length capsule (``frame.half_length == 0``) as a sphere."""
+    if shape.kind == "capsule" and frame.half_length == 0.0:
+        return "sphere"
+    return shape.kind
 
 
 def support_local(semi_axes: np.ndarray, half_length: float, u: np.ndarray) -> np.ndarray:

@@ -17,6 +17,8 @@ Library quirks belong in the adapter modules (docs/peers.md); this module knows 
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -38,7 +40,10 @@ __all__ = [
     "check_kind",
     "check_pair",
     "distance_batch",
+    "distribution_version",
     "finish_result",
+    "reject_options",
+    "seconds_per_call",
     "NO_SIGNED_CODES",
     "OUTPUT_CHECKS",
 ]
@@ -357,13 +362,59 @@ def distance_batch(backend: Backend, A: Shape, B: Shape) -> BatchResult:
     return BatchResult.from_outcomes([backend.distance(A[i], B[i]) for i in range(len(A))])
 
 
+def distribution_version(distribution: str, fallback: Callable[[], str]) -> str:
+    """``"<distribution> <version>"``, the version read from the installed distribution's metadata.
+
+    Parameters
+    ----------
+    distribution : str
+        The distribution's name, which also labels the version.
+    fallback : callable
+        Returns the version to show where the metadata is missing (a source build).
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return f"{distribution} {version(distribution)}"
+    except PackageNotFoundError:  # pragma: no cover - a source build
+        return f"{distribution} {fallback()}"
+
+
+def reject_options(options: dict, library: str) -> None:
+    """Raise ``ValueError`` if any option is given to a backend of ``library``, which takes none."""
+    if options:
+        raise ValueError(f"unknown option(s) for a {library} backend: {sorted(options)} (it takes none)")
+
+
+def seconds_per_call(queries: Iterable[Callable[[], Any]], repeats: int = 1) -> float:
+    """Mean seconds per call of prepared library queries, each called ``repeats`` times in a row.
+
+    Parameters
+    ----------
+    queries : iterable of callables
+        Each takes no argument and makes one library query. An iterable that prepares each query
+        (builds and poses its library objects) only when it yields it keeps that work out of the timing.
+    repeats : int
+        Timed calls per query.
+    """
+    total, calls = 0.0, 0
+    for query in queries:
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            query()
+        total += time.perf_counter() - t0
+        calls += repeats
+    return total / max(calls, 1)
+
+
 class BackendBase:
     """Shared behaviour of the built-in adapters.
 
     Subclasses set :attr:`name`, :attr:`version` and implement :meth:`_distance` (and, if their
-    pair coverage is partial, :meth:`_unsupported_reason`). :meth:`distance` validates the input,
-    answers :class:`Unsupported` for pairs the backend does not model and passes everything
-    else to :meth:`_distance`.
+    pair coverage is partial, list the kinds they do not model in :attr:`unsupported_kinds` or
+    override :meth:`_unsupported_reason`). :meth:`distance` validates the input, answers
+    :class:`Unsupported` for pairs the backend does not model and passes everything else to
+    :meth:`_distance`.
     """
 
     name: str = ""
@@ -371,6 +422,9 @@ class BackendBase:
     #: One line saying what the backend computes, for the report's legend; empty: the legend derives it
     #: from :attr:`info` and the class docstring.
     method: str = ""
+    #: Shape kinds the backend has no model of, each with the reason given for a pair holding it (the
+    #: first kind listed that the pair holds is the one named).
+    unsupported_kinds: Mapping[str, str] = {}
 
     @property
     def info(self) -> dict | None:
@@ -378,6 +432,9 @@ class BackendBase:
 
     def _unsupported_reason(self, kind_a: str, kind_b: str) -> str | None:
         """None if the pair is supported, else the reason it is not."""
+        for kind, reason in self.unsupported_kinds.items():
+            if kind in (kind_a, kind_b):
+                return reason
         return None
 
     def time_library_call(self, pairs, repeats: int = 1) -> float | None:

@@ -24,16 +24,9 @@ import coal  # noqa: E402  (the registry imports this module only when coal is i
 import numpy as np
 
 from reference_impl.shapes import Shape
-from scabench.backends._geometry import Frame, local_frame
+from scabench.backends._geometry import Frame, local_frame, primitive_kind
 from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
-from scabench.backends.tessellation import (
-    DEFAULT_LEVEL,
-    LocalMesh,
-    TessellatedMixin,
-    Tessellation,
-    check_level,
-    tessellate,
-)
+from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, bvh_marker
 
 __all__ = ["CoalSettings", "SETTINGS", "CoalPrimitiveBackend", "CoalMeshBackend", "library_version",
            "REQUEST_OPTIONS"]
@@ -82,11 +75,12 @@ def _transform(frame: Frame) -> coal.Transform3s:
 def _primitive(shape: Shape):
     frame = local_frame(shape, SETTINGS.degenerate_capsule_length)
     a, b, c = (float(x) for x in frame.semi_axes)
-    if shape.kind == "sphere" or (shape.kind == "capsule" and frame.half_length == 0.0):
+    kind = primitive_kind(shape, frame)
+    if kind == "sphere":
         return coal.Sphere(a), frame
-    if shape.kind == "capsule":
+    if kind == "capsule":
         return coal.Capsule(a, 2.0 * frame.half_length), frame
-    if shape.kind == "ellipsoid":
+    if kind == "ellipsoid":
         return coal.Ellipsoid(a, b, c), frame
     raise ValueError(f"no coal primitive for {shape.kind}")  # guarded by _unsupported_reason
 
@@ -113,7 +107,7 @@ def _check_options(options: dict) -> dict:
 
 
 class _CoalBase(BackendBase):
-    def __init__(self, options: dict):
+    def __init__(self, **options):
         self.options = _check_options(options)
         self.version = library_version()
 
@@ -154,18 +148,12 @@ class CoalPrimitiveBackend(_CoalBase):
         unset ones keep coal's defaults.
     """
 
-    def __init__(self, **options):
-        super().__init__(options)
-        self.name = "coal"
+    name = "coal"
+    unsupported_kinds = {"elliptical_capsule": NO_ELLIPTICAL_CAPSULE}
 
     @property
     def info(self) -> dict:
         return {"request": self._request_info()}
-
-    def _unsupported_reason(self, kind_a: str, kind_b: str) -> str | None:
-        if "elliptical_capsule" in (kind_a, kind_b):
-            return NO_ELLIPTICAL_CAPSULE
-        return None
 
     def time_library_call(self, pairs, repeats: int = 1) -> float:
         return time_raw_distance(pairs, repeats)
@@ -199,10 +187,6 @@ def _convex(mesh: LocalMesh):
     return coal.Convex(points, triangles)
 
 
-def _contained(ta: Tessellation, tb: Tessellation) -> bool:
-    return bool(tb.contains(ta.vertices[:1])[0] or ta.contains(tb.vertices[:1])[0])
-
-
 class CoalMeshBackend(TessellatedMixin, _CoalBase):
     """coal on tessellations: ``coal-mesh`` (BVHModelOBBRSS) or ``coal-hull`` (Convex, GJK/EPA).
 
@@ -217,17 +201,16 @@ class CoalMeshBackend(TessellatedMixin, _CoalBase):
     """
 
     def __init__(self, level: str = DEFAULT_LEVEL, hull: bool = False, **options):
-        super().__init__(options)
-        self.level = check_level(level).name
         self.hull = bool(hull)
-        self.name = f"coal-{'hull' if self.hull else 'mesh'}@{self.level}"
+        self.family = f"coal-{'hull' if self.hull else 'mesh'}"
+        super().__init__(level, **options)
 
     @property
     def info(self) -> dict:
         return {**self.tessellation_info(), "geometry": "coal.Convex" if self.hull else "coal.BVHModelOBBRSS", "request": self._request_info()}
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        ta, tb = self.tessellations(A, B)
         build = _convex if self.hull else _bvh
         ga, gb = build(ta.mesh), build(tb.mesh)
         d, result = self._query(ga, ta.frame, gb, tb.frame)
@@ -235,17 +218,12 @@ class CoalMeshBackend(TessellatedMixin, _CoalBase):
         if failure is not None:
             return failure
         if not self.hull:
-            if d <= SETTINGS.contact_distance and math.isfinite(d):
-                request = coal.CollisionRequest()
-                collision = coal.CollisionResult()
-                if coal.collide(ga, _transform(ta.frame), gb, _transform(tb.frame), request, collision) > 0:
-                    return NoSignedDistance(
-                        f"coal BVH-BVH distance returned {d!r} for intersecting meshes: it is unsigned "
-                        "(0 on penetration)", "bvh_penetration", d, self.name)
-            elif d > 0 and _contained(ta, tb):
-                return NoSignedDistance(
-                    f"coal BVH-BVH distance returned {d!r} but one mesh lies inside the other: a BVH is "
-                    "a triangle soup with no inside", "contained", d, self.name)
+            marker = bvh_marker(d, ta, tb, SETTINGS.contact_distance,
+                                lambda: coal.collide(ga, _transform(ta.frame), gb, _transform(tb.frame),
+                                                     coal.CollisionRequest(), coal.CollisionResult()) > 0,
+                                "coal", self.name)
+            if marker is not None:
+                return marker
         normal = None if not self.hull else result.normal
         return self._finish(A, B, d, result.getNearestPoint1(), result.getNearestPoint2(), normal)
 

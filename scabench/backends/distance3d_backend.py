@@ -42,12 +42,13 @@ import numpy as np
 
 with warnings.catch_warnings():  # numba's performance hints about non-contiguous arrays in distance3d
     warnings.simplefilter("ignore")
-    from distance3d import colliders, epa, gjk, mpr  # noqa: E402  (imported only when installed)
+    import distance3d  # noqa: E402  (imported only when installed)
+    from distance3d import colliders, epa, gjk, mpr  # noqa: E402
 
 from reference_impl.shapes import Shape
-from scabench.backends._geometry import Frame, local_frame
-from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
-from scabench.backends.tessellation import DEFAULT_LEVEL, TessellatedMixin, check_level, tessellate
+from scabench.backends._geometry import Frame, local_frame, primitive_kind
+from scabench.backends.base import BackendBase, NoSignedDistance, Outcome, distribution_version, reject_options
+from scabench.backends.tessellation import DEFAULT_LEVEL, TessellatedMixin, tessellate
 
 __all__ = ["SOLVERS", "Distance3dSettings", "SETTINGS", "Distance3dPrimitiveBackend", "Distance3dHullBackend",
            "library_version", "time_raw_distance", "warm_up"]
@@ -84,14 +85,7 @@ SETTINGS = Distance3dSettings()
 
 def library_version() -> str:
     """``"distance3d <version>"``."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return f"distance3d {version('distance3d')}"
-    except PackageNotFoundError:  # pragma: no cover - a source checkout
-        import distance3d
-
-        return f"distance3d {getattr(distance3d, '__version__', 'unknown')}"
+    return distribution_version("distance3d", lambda: getattr(distance3d, "__version__", "unknown"))
 
 
 def _pose(frame: Frame) -> np.ndarray:
@@ -104,11 +98,12 @@ def _pose(frame: Frame) -> np.ndarray:
 def _collider(shape: Shape):
     frame = local_frame(shape)
     a = float(frame.semi_axes[0])
-    if shape.kind == "sphere" or (shape.kind == "capsule" and frame.half_length == 0.0):
+    kind = primitive_kind(shape, frame)
+    if kind == "sphere":
         return colliders.Sphere(np.ascontiguousarray(frame.translation, dtype=np.float64), a)
-    if shape.kind == "capsule":
+    if kind == "capsule":
         return colliders.Capsule(_pose(frame), a, 2.0 * float(frame.half_length))
-    if shape.kind == "ellipsoid":
+    if kind == "ellipsoid":
         return colliders.Ellipsoid(_pose(frame), np.ascontiguousarray(frame.semi_axes, dtype=np.float64))
     raise ValueError(f"no distance3d collider for {shape.kind}")  # guarded by _unsupported_reason
 
@@ -184,11 +179,10 @@ def warm_up() -> None:
 
 
 class _Distance3dBase(BackendBase):
-    def __init__(self, solver: str, options: dict):
+    def __init__(self, solver: str = "gjk-epa", **options):
         if solver not in SOLVERS:
             raise ValueError(f"solver: must be one of {SOLVERS}, got {solver!r}")
-        if options:
-            raise ValueError(f"unknown option(s) for a distance3d backend: {sorted(options)} (it takes none)")
+        reject_options(options, "distance3d")
         self.solver = solver
         self.version = library_version()
         warm_up()
@@ -218,8 +212,10 @@ class Distance3dPrimitiveBackend(_Distance3dBase):
         One of :data:`SOLVERS`.
     """
 
+    unsupported_kinds = {"elliptical_capsule": NO_ELLIPTICAL_CAPSULE}
+
     def __init__(self, solver: str = "gjk-epa", **options):
-        super().__init__(solver, options)
+        super().__init__(solver, **options)
         self.name = f"distance3d-{self.solver}"
 
     def time_library_call(self, pairs, repeats: int = 1) -> float:
@@ -228,11 +224,6 @@ class Distance3dPrimitiveBackend(_Distance3dBase):
     @property
     def info(self) -> dict:
         return self._settings_info()
-
-    def _unsupported_reason(self, kind_a: str, kind_b: str) -> str | None:
-        if "elliptical_capsule" in (kind_a, kind_b):
-            return NO_ELLIPTICAL_CAPSULE
-        return None
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         return self._run(A, B, _collider(A), _collider(B))
@@ -249,10 +240,10 @@ class Distance3dHullBackend(TessellatedMixin, _Distance3dBase):
         ``"gjk-epa"`` (the registry's), or another of :data:`SOLVERS`.
     """
 
+    family = "distance3d-hull"
+
     def __init__(self, level: str = DEFAULT_LEVEL, solver: str = "gjk-epa", **options):
-        super().__init__(solver, options)
-        self.level = check_level(level).name
-        self.name = f"distance3d-hull@{self.level}"
+        super().__init__(level, solver=solver, **options)
 
     @property
     def info(self) -> dict:

@@ -29,6 +29,7 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
+import pydrake
 from pydrake.geometry import (  # noqa: E402  (the registry imports this module only when drake is installed)
     Capsule,
     Convex,
@@ -43,9 +44,16 @@ from pydrake.geometry import (  # noqa: E402  (the registry imports this module 
 from pydrake.math import RigidTransform, RotationMatrix
 
 from reference_impl.shapes import Shape
-from scabench.backends._geometry import Frame, local_frame
-from scabench.backends.base import BackendBase, Outcome, Unsupported
-from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, check_level, tessellate
+from scabench.backends._geometry import Frame, local_frame, primitive_kind
+from scabench.backends.base import (
+    BackendBase,
+    Outcome,
+    Unsupported,
+    distribution_version,
+    reject_options,
+    seconds_per_call,
+)
+from scabench.backends.tessellation import LocalMesh, TessellatedMixin
 
 __all__ = ["DrakePrimitiveBackend", "DrakeHullBackend", "library_version", "refused_pairs", "time_raw_distance"]
 
@@ -57,14 +65,7 @@ _REFUSED: dict[tuple[str, str], str] = {}
 
 def library_version() -> str:
     """``"drake <version>"``."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return f"drake {version('drake')}"
-    except PackageNotFoundError:  # pragma: no cover - a source build of pydrake
-        import pydrake
-
-        return f"drake {getattr(pydrake, '__version__', 'unknown')}"
+    return distribution_version("drake", lambda: getattr(pydrake, "__version__", "unknown"))
 
 
 def refused_pairs() -> dict[str, str]:
@@ -85,11 +86,12 @@ class _Geometry:
 def _primitive(shape: Shape) -> _Geometry:
     frame = local_frame(shape)
     a, b, c = (float(x) for x in frame.semi_axes)
-    if shape.kind == "sphere" or (shape.kind == "capsule" and frame.half_length == 0.0):
+    kind = primitive_kind(shape, frame)
+    if kind == "sphere":
         return _Geometry("sphere", (a,), frame)
-    if shape.kind == "capsule":
+    if kind == "capsule":
         return _Geometry("capsule", (a, 2.0 * float(frame.half_length)), frame)
-    if shape.kind == "ellipsoid":
+    if kind == "ellipsoid":
         return _Geometry("ellipsoid", (a, b, c), frame)
     raise ValueError(f"no Drake primitive for {shape.kind}")  # guarded by _unsupported_reason
 
@@ -154,9 +156,8 @@ def _scene(geoms: tuple[_Geometry, _Geometry]) -> _Scene:
 
 
 class _DrakeBase(BackendBase):
-    def __init__(self, options: dict):
-        if options:
-            raise ValueError(f"unknown option(s) for a Drake backend: {sorted(options)} (it takes none)")
+    def __init__(self, **options):
+        reject_options(options, "Drake")
         self.version = library_version()
 
     def _run(self, A: Shape, B: Shape, ga: _Geometry, gb: _Geometry) -> Outcome:
@@ -183,9 +184,8 @@ class _DrakeBase(BackendBase):
 class DrakePrimitiveBackend(_DrakeBase):
     """Drake Sphere / Capsule / Ellipsoid shapes."""
 
-    def __init__(self, **options):
-        super().__init__(options)
-        self.name = "drake"
+    name = "drake"
+    unsupported_kinds = {"elliptical_capsule": NO_ELLIPTICAL_CAPSULE}
 
     def time_library_call(self, pairs, repeats: int = 1) -> float:
         return min(time_raw_distance(pairs) for _ in range(repeats))
@@ -193,11 +193,6 @@ class DrakePrimitiveBackend(_DrakeBase):
     @property
     def info(self) -> dict:
         return {**self._info(), "capsule": "Capsule(radius, length), local z, length = |b - a|"}
-
-    def _unsupported_reason(self, kind_a: str, kind_b: str) -> str | None:
-        if "elliptical_capsule" in (kind_a, kind_b):
-            return NO_ELLIPTICAL_CAPSULE
-        return None
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         return self._run(A, B, _primitive(A), _primitive(B))
@@ -212,17 +207,14 @@ class DrakeHullBackend(TessellatedMixin, _DrakeBase):
         Tessellation level, one of :data:`.tessellation.LEVEL_ORDER`.
     """
 
-    def __init__(self, level: str = DEFAULT_LEVEL, **options):
-        super().__init__(options)
-        self.level = check_level(level).name
-        self.name = f"drake-hull@{self.level}"
+    family = "drake-hull"
 
     @property
     def info(self) -> dict:
         return {**self.tessellation_info(), **self._info(), "geometry": "Convex (hull of the tessellation's vertices)"}
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        ta, tb = self.tessellations(A, B)
         return self._run(A, B, _hull(ta.mesh, ta.frame), _hull(tb.mesh, tb.frame))
 
 
@@ -238,16 +230,12 @@ def time_raw_distance(pairs, repeats: int = 1) -> float:
     repeats : int
         Timed calls per pair (only the first updates the poses).
     """
-    import time
+    def queries():
+        for A, B in pairs:
+            geoms = (_primitive(A), _primitive(B))
+            scene = _scene(geoms)
+            scene.prepare(geoms)  # shapes and fixed poses; the poses reach the engine at the first query
+            yield lambda scene=scene: scene.query_port.Eval(scene.context).ComputeSignedDistancePairClosestPoints(
+                scene.ids[0], scene.ids[1])
 
-    total, calls = 0.0, 0
-    for A, B in pairs:
-        geoms = (_primitive(A), _primitive(B))
-        scene = _scene(geoms)
-        scene.prepare(geoms)  # shapes and fixed poses; the poses reach the engine at the first query
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            scene.query_port.Eval(scene.context).ComputeSignedDistancePairClosestPoints(scene.ids[0], scene.ids[1])
-        total += time.perf_counter() - t0
-        calls += repeats
-    return total / max(calls, 1)
+    return seconds_per_call(queries(), repeats)

@@ -17,7 +17,6 @@ Details (shape mapping and the python-fcl 0.7 quirks handled here): docs/peers.m
 from __future__ import annotations
 
 import functools
-import math
 import time
 from dataclasses import dataclass
 
@@ -27,14 +26,7 @@ import numpy as np
 from reference_impl.shapes import Shape
 from scabench.backends._geometry import Frame, local_frame
 from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
-from scabench.backends.tessellation import (
-    DEFAULT_LEVEL,
-    LocalMesh,
-    TessellatedMixin,
-    Tessellation,
-    check_level,
-    tessellate,
-)
+from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, bvh_marker
 
 __all__ = ["FCLSettings", "SETTINGS", "FCLPrimitiveBackend", "FCLMeshBackend", "library_version"]
 
@@ -113,15 +105,17 @@ def _query(g1, f1: Frame, g2, f2: Frame, signed: bool):
     return float(d), result, o1, o2
 
 
-def _reject_solver_option(options: dict) -> None:
-    if "gjk_solver_type" in options:
-        raise ValueError("gjk_solver_type: python-fcl ignores it (the binding passes it as the C++ "
-                         "DistanceRequest's rel_err; the solver is always libccd), so it is not offered")
-    if options:
-        raise ValueError(f"unknown option(s) for an FCL backend: {sorted(options)}")
+class _FCLBase(BackendBase):
+    def __init__(self, **options):
+        if "gjk_solver_type" in options:
+            raise ValueError("gjk_solver_type: python-fcl ignores it (the binding passes it as the C++ "
+                             "DistanceRequest's rel_err; the solver is always libccd), so it is not offered")
+        if options:
+            raise ValueError(f"unknown option(s) for an FCL backend: {sorted(options)}")
+        self.version = library_version()
 
 
-class FCLPrimitiveBackend(BackendBase):
+class FCLPrimitiveBackend(_FCLBase):
     """FCL primitives (sphere, capsule, ellipsoid).
 
     Parameters
@@ -131,21 +125,17 @@ class FCLPrimitiveBackend(BackendBase):
         ``fcl-unsigned`` (analytic capsule-capsule; other penetrating pairs have no signed value).
     """
 
+    unsupported_kinds = {"elliptical_capsule": NO_ELLIPTICAL_CAPSULE}
+
     def __init__(self, signed: bool = True, **options):
-        _reject_solver_option(options)
+        super().__init__(**options)
         self.signed = bool(signed)
         self.name = "fcl" if self.signed else "fcl-unsigned"
-        self.version = library_version()
 
     @property
     def info(self) -> dict:
         return {"enable_signed_distance": self.signed, "gjk_solver": "libccd (not selectable from python-fcl)",
                 "distance_tolerance": "FCL default (not settable from python-fcl)"}
-
-    def _unsupported_reason(self, kind_a: str, kind_b: str) -> str | None:
-        if "elliptical_capsule" in (kind_a, kind_b):
-            return NO_ELLIPTICAL_CAPSULE
-        return None
 
     def time_library_call(self, pairs, repeats: int = 1) -> float:
         prepared = []
@@ -196,12 +186,7 @@ def _convex(mesh: LocalMesh):
     return fcl.Convex(np.array(mesh.vertices), len(mesh.faces), faces.tolist())
 
 
-def _contained(ta: Tessellation, tb: Tessellation) -> bool:
-    """Whether one (convex) tessellation has a vertex inside the other."""
-    return bool(tb.contains(ta.vertices[:1])[0] or ta.contains(tb.vertices[:1])[0])
-
-
-class FCLMeshBackend(TessellatedMixin, BackendBase):
+class FCLMeshBackend(TessellatedMixin, _FCLBase):
     """FCL on tessellations: ``fcl-mesh`` (BVHModel, OBBRSS) or ``fcl-hull`` (Convex).
 
     Both shapes are tessellated (:func:`.tessellation.tessellate`) at ``level``; the models are
@@ -216,30 +201,23 @@ class FCLMeshBackend(TessellatedMixin, BackendBase):
     """
 
     def __init__(self, level: str = DEFAULT_LEVEL, hull: bool = False, **options):
-        _reject_solver_option(options)
-        self.level = check_level(level).name
         self.hull = bool(hull)
-        self.name = f"fcl-{'hull' if self.hull else 'mesh'}@{self.level}"
-        self.version = library_version()
+        self.family = f"fcl-{'hull' if self.hull else 'mesh'}"
+        super().__init__(level, **options)
 
     @property
     def info(self) -> dict:
         return {**self.tessellation_info(), "geometry": "fcl.Convex" if self.hull else "fcl.BVHModel (OBBRSS)", "enable_signed_distance": True}
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        ta, tb = self.tessellations(A, B)
         build = _convex if self.hull else _bvh
         d, result, o1, o2 = _query(build(ta.mesh), ta.frame, build(tb.mesh), tb.frame, signed=True)
         if not self.hull:
-            if d <= SETTINGS.contact_distance and math.isfinite(d):
-                colliding = fcl.collide(o1, o2, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
-                if colliding:
-                    return NoSignedDistance(
-                        f"FCL BVH-BVH distance returned {d!r} for intersecting meshes: it is unsigned "
-                        "(0 on penetration, fcl #221 / #491)", "bvh_penetration", d, self.name)
-            elif d > 0 and _contained(ta, tb):
-                return NoSignedDistance(
-                    f"FCL BVH-BVH distance returned {d!r} but one mesh lies inside the other: a BVH "
-                    "is a triangle soup with no inside", "contained", d, self.name)
+            marker = bvh_marker(d, ta, tb, SETTINGS.contact_distance,
+                                lambda: fcl.collide(o1, o2, fcl.CollisionRequest(), fcl.CollisionResult()) > 0,
+                                "FCL", self.name, penetration_note="0 on penetration, fcl #221 / #491")
+            if marker is not None:
+                return marker
         pa, pb = result.nearest_points
         return self._finish(A, B, d, pa, pb)

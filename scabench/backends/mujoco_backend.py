@@ -24,9 +24,9 @@ import mujoco  # noqa: E402  (the registry imports this module only when mujoco 
 import numpy as np
 
 from reference_impl.shapes import Shape
-from scabench.backends._geometry import Frame, bounding_sphere, local_frame
+from scabench.backends._geometry import Frame, bounding_reach, local_frame, primitive_kind
 from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
-from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, check_level, tessellate
+from scabench.backends.tessellation import LocalMesh, TessellatedMixin
 
 __all__ = ["MujocoSettings", "SETTINGS", "MujocoPrimitiveBackend", "MujocoMeshBackend", "library_version"]
 
@@ -70,12 +70,6 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
 
 _GEOM = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
          "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID}
-
-
-def _geom_kind(shape: Shape, frame: Frame) -> str:
-    if shape.kind == "capsule" and frame.half_length == 0.0:
-        return "sphere"
-    return shape.kind
 
 
 def _size(kind: str, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
@@ -133,13 +127,11 @@ def _check_options(options: dict) -> dict:
 
 def _distmax(A: Shape, B: Shape) -> float:
     """The query range: beyond the bounding balls' gap, so that no answer is cut off."""
-    ca, ra = bounding_sphere(A)
-    cb, rb = bounding_sphere(B)
-    return SETTINGS.distmax_factor * (float(np.linalg.norm(cb - ca)) + ra + rb) + SETTINGS.distmax_margin
+    return SETTINGS.distmax_factor * bounding_reach(A, B) + SETTINGS.distmax_margin
 
 
 class _MujocoBase(BackendBase):
-    def __init__(self, options: dict):
+    def __init__(self, **options):
         self.options = _check_options(options)
         self.version = library_version()
 
@@ -177,18 +169,12 @@ class MujocoPrimitiveBackend(_MujocoBase):
         ``ccd_tolerance``, ``ccd_iterations`` (``model.opt``); unset ones keep MuJoCo's defaults.
     """
 
-    def __init__(self, **options):
-        super().__init__(options)
-        self.name = "mujoco"
+    name = "mujoco"
+    unsupported_kinds = {"elliptical_capsule": NO_ELLIPTICAL_CAPSULE}
 
     @property
     def info(self) -> dict:
         return {"opt": self._options_info()}
-
-    def _unsupported_reason(self, kind_a: str, kind_b: str) -> str | None:
-        if "elliptical_capsule" in (kind_a, kind_b):
-            return NO_ELLIPTICAL_CAPSULE
-        return None
 
     def time_library_call(self, pairs, repeats: int = 1) -> float:
         # one shared model per pair type: each pair is sized and posed before its timed call
@@ -209,7 +195,7 @@ class MujocoPrimitiveBackend(_MujocoBase):
     def _sized(self, A: Shape, B: Shape):
         """The shared two-geom model of the pair's kinds, with A's and B's sizes; and their frames."""
         fa, fb = local_frame(A), local_frame(B)
-        ka, kb = _geom_kind(A, fa), _geom_kind(B, fb)
+        ka, kb = primitive_kind(A, fa), primitive_kind(B, fb)
         model, data = _primitive_model(ka, kb)
         for i, (kind, f) in enumerate(((ka, fa), (kb, fb))):
             size, half = _size(kind, f)
@@ -234,16 +220,13 @@ class MujocoMeshBackend(TessellatedMixin, _MujocoBase):
         As for :class:`MujocoPrimitiveBackend`.
     """
 
-    def __init__(self, level: str = DEFAULT_LEVEL, **options):
-        super().__init__(options)
-        self.level = check_level(level).name
-        self.name = f"mujoco-hull@{self.level}"
+    family = "mujoco-hull"
 
     @property
     def info(self) -> dict:
         return {**self.tessellation_info(), "geometry": "mesh geom (convex hull)", "opt": self._options_info()}
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        ta, tb = self.tessellations(A, B)
         model, data = _mesh_model(ta.mesh, tb.mesh)
         return self._run(A, B, model, data, ta.frame, tb.frame)

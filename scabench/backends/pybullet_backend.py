@@ -43,9 +43,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from reference_impl.shapes import Shape
-from scabench.backends._geometry import Frame, bounding_sphere, local_frame
-from scabench.backends.base import OUTPUT_CHECKS, BackendBase, NoSignedDistance, Outcome, finish_result
-from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, check_level, tessellate
+from scabench.backends._geometry import Frame, bounding_reach, local_frame
+from scabench.backends.base import (
+    OUTPUT_CHECKS,
+    BackendBase,
+    NoSignedDistance,
+    Outcome,
+    distribution_version,
+    finish_result,
+    reject_options,
+    seconds_per_call,
+)
+from scabench.backends.tessellation import LocalMesh, TessellatedMixin
 
 
 @contextlib.contextmanager
@@ -99,12 +108,7 @@ SETTINGS = PybulletSettings()
 
 def library_version() -> str:
     """``"pybullet <version>"`` (the distribution's version; the module has no ``__version__``)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return f"pybullet {version('pybullet')}"
-    except PackageNotFoundError:  # pragma: no cover - a source build
-        return f"pybullet API {pybullet.getAPIVersion()}"
+    return distribution_version("pybullet", lambda: f"API {pybullet.getAPIVersion()}")
 
 
 def _quaternion(rotation: np.ndarray) -> list[float]:
@@ -195,15 +199,12 @@ def _make_hull(mesh: LocalMesh):
 
 
 def _query_distance(A: Shape, B: Shape) -> float:
-    ca, ra = bounding_sphere(A)
-    cb, rb = bounding_sphere(B)
-    return SETTINGS.query_factor * (float(np.linalg.norm(cb - ca)) + ra + rb) + SETTINGS.query_margin
+    return SETTINGS.query_factor * bounding_reach(A, B) + SETTINGS.query_margin
 
 
 class _PybulletBase(BackendBase):
-    def __init__(self, options: dict):
-        if options:
-            raise ValueError(f"unknown option(s) for a pybullet backend: {sorted(options)} (it takes none)")
+    def __init__(self, **options):
+        reject_options(options, "pybullet")
         self.version = library_version()
 
     def _run(self, A: Shape, B: Shape, key_a, make_a, fa: Frame, key_b, make_b, fb: Frame) -> Outcome:
@@ -225,9 +226,8 @@ class _PybulletBase(BackendBase):
 class PybulletPrimitiveBackend(_PybulletBase):
     """pybullet sphere and capsule primitives (``GEOM_SPHERE``, ``GEOM_CAPSULE`` along local z)."""
 
-    def __init__(self, **options):
-        super().__init__(options)
-        self.name = "pybullet"
+    name = "pybullet"
+    unsupported_kinds = {"elliptical_capsule": NO_ELLIPTICAL_CAPSULE, "ellipsoid": NO_ELLIPSOID}
 
     def time_library_call(self, pairs, repeats: int = 1) -> float:
         return min(time_raw_distance(pairs) for _ in range(repeats))
@@ -237,13 +237,6 @@ class PybulletPrimitiveBackend(_PybulletBase):
         return {"query": "getClosestPoints (DIRECT client)", "capsule": "GEOM_CAPSULE, local z, height = |b - a|",
                 "query_distance": f"{SETTINGS.query_factor:g} * (|c_A - c_B| + R_A + R_B) + "
                                   f"{SETTINGS.query_margin:g} m"}
-
-    def _unsupported_reason(self, kind_a: str, kind_b: str) -> str | None:
-        if "elliptical_capsule" in (kind_a, kind_b):
-            return NO_ELLIPTICAL_CAPSULE
-        if "ellipsoid" in (kind_a, kind_b):
-            return NO_ELLIPSOID
-        return None
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
         key_a, fa = _primitive_key(A)
@@ -260,10 +253,7 @@ class PybulletHullBackend(TessellatedMixin, _PybulletBase):
         Tessellation level, one of :data:`.tessellation.LEVEL_ORDER`.
     """
 
-    def __init__(self, level: str = DEFAULT_LEVEL, **options):
-        super().__init__(options)
-        self.level = check_level(level).name
-        self.name = f"pybullet-hull@{self.level}"
+    family = "pybullet-hull"
 
     @property
     def info(self) -> dict:
@@ -275,7 +265,7 @@ class PybulletHullBackend(TessellatedMixin, _PybulletBase):
         return finish_result(A, B, d, pa, pb, normal, backend=self.name, checks=checks)
 
     def _distance(self, A: Shape, B: Shape) -> Outcome:
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        ta, tb = self.tessellations(A, B)
         return self._run(A, B, ("hull", ta.mesh.key), _make_hull(ta.mesh), ta.frame,
                          ("hull", tb.mesh.key), _make_hull(tb.mesh), tb.frame)
 
@@ -304,21 +294,17 @@ def time_raw_distance(pairs, repeats: int = 1) -> float:
     pairs : list of (Shape, Shape)
         Single shapes that pybullet has primitives for.
     """
-    import time
-
     client = _client()
-    total, calls = 0.0, 0
-    for A, B in pairs:
-        key_a, fa = _primitive_key(A)
-        key_b, fb = _primitive_key(B)
-        body_a = client.body(0, key_a, _make_primitive(key_a))
-        body_b = client.body(1, key_b, _make_primitive(key_b))
-        client.pose(body_a, fa)
-        client.pose(body_b, fb)
-        reach = _query_distance(A, B)
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            pybullet.getClosestPoints(body_a, body_b, reach, physicsClientId=client.id)
-        total += time.perf_counter() - t0
-        calls += repeats
-    return total / max(calls, 1)
+
+    def queries():
+        for A, B in pairs:
+            key_a, fa = _primitive_key(A)
+            key_b, fb = _primitive_key(B)
+            body_a = client.body(0, key_a, _make_primitive(key_a))
+            body_b = client.body(1, key_b, _make_primitive(key_b))
+            client.pose(body_a, fa)
+            client.pose(body_b, fb)
+            yield functools.partial(pybullet.getClosestPoints, body_a, body_b, _query_distance(A, B),
+                                    physicsClientId=client.id)
+
+    return seconds_per_call(queries(), repeats)

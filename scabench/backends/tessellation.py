@@ -18,12 +18,14 @@ Details (construction, the Hausdorff computation and its validation): docs/peers
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from reference_impl.shapes import Shape
 from scabench.backends._geometry import Frame, local_frame, support_local
+from scabench.backends.base import NoSignedDistance
 
 __all__ = [
     "Level",
@@ -38,6 +40,9 @@ __all__ = [
     "local_mesh",
     "tessellate",
     "sampled_hausdorff",
+    "overlapping_soups",
+    "bvh_marker",
+    "TessellatedMixin",
 ]
 
 
@@ -474,13 +479,69 @@ def _distance_to_mesh(tm, points: np.ndarray) -> np.ndarray:
     return out
 
 
-class TessellatedMixin:
-    """The tessellated adapters' shared part: their level's description and each pair's Hausdorff errors.
+def overlapping_soups(ta: Tessellation, tb: Tessellation) -> bool:
+    """Whether one (convex) tessellation has a vertex inside the other: a BVH-BVH distance, which sees
+    two triangle soups with no inside, reports such a pair as separated."""
+    return bool(tb.contains(ta.vertices[:1])[0] or ta.contains(tb.vertices[:1])[0])
 
-    Listed first among an adapter's bases, so that its :meth:`pair_info` is the one used.
+
+def bvh_marker(d: float, ta: Tessellation, tb: Tessellation, contact_distance: float, colliding,
+               library: str, backend: str, penetration_note: str = "0 on penetration") -> NoSignedDistance | None:
+    """The marker for a BVH-BVH distance that is not a signed distance, or None if it is one.
+
+    Parameters
+    ----------
+    d : float
+        The library's BVH-BVH distance of the two posed tessellations.
+    ta, tb : Tessellation
+    contact_distance : float
+        At or below this (metres) ``colliding()`` tells a genuine contact from the unsigned 0 on penetration.
+    colliding : callable
+        Takes no argument; whether the library's collision check finds the two meshes intersecting.
+    library, backend : str
+        The library's name for the message, and the backend's name.
+    penetration_note : str
+        What the message says, in brackets, about the unsigned distance.
+    """
+    if d <= contact_distance and math.isfinite(d):
+        if colliding():
+            return NoSignedDistance(
+                f"{library} BVH-BVH distance returned {d!r} for intersecting meshes: it is unsigned "
+                f"({penetration_note})", "bvh_penetration", d, backend)
+    elif d > 0 and overlapping_soups(ta, tb):
+        return NoSignedDistance(
+            f"{library} BVH-BVH distance returned {d!r} but one mesh lies inside the other: a BVH is "
+            "a triangle soup with no inside", "contained", d, backend)
+    return None
+
+
+class TessellatedMixin:
+    """The tessellated adapters' shared part: their level and name, each pair's tessellations, the level's
+    description and each pair's Hausdorff errors.
+
+    Listed first among an adapter's bases, so that its :meth:`__init__` and :meth:`pair_info` are the ones
+    used; the adapter names its :attr:`family`.
+
+    Parameters
+    ----------
+    level : str
+        Tessellation level, one of :data:`LEVEL_ORDER`.
+    **options
+        Passed on to the adapter's library base.
     """
 
+    #: The backend's name without its ``@level``, e.g. ``"coal-hull"``.
+    family: str
     level: str
+
+    def __init__(self, level: str = DEFAULT_LEVEL, **options):
+        super().__init__(**options)
+        self.level = check_level(level).name
+        self.name = f"{self.family}@{self.level}"
+
+    def tessellations(self, A: Shape, B: Shape) -> tuple[Tessellation, Tessellation]:
+        """The two shapes' tessellations at the backend's level."""
+        return tessellate(A, self.level), tessellate(B, self.level)
 
     def tessellation_info(self) -> dict:
         """The level's entries of the adapter's ``info``."""
@@ -490,6 +551,6 @@ class TessellatedMixin:
 
     def pair_info(self, A: Shape, B: Shape) -> dict:
         """The two tessellations' Hausdorff errors (m) and face counts."""
-        ta, tb = tessellate(A, self.level), tessellate(B, self.level)
+        ta, tb = self.tessellations(A, B)
         return {"tessellation": self.level, "hausdorff_a": ta.hausdorff, "hausdorff_b": tb.hausdorff,
                 "n_faces_a": len(ta.faces), "n_faces_b": len(tb.faces)}
