@@ -18,6 +18,7 @@ if TYPE_CHECKING:
 __all__ = [
     "quaternion_to_matrix",
     "frame_from_axis",
+    "tangent_basis",
     "random_rotation",
     "random_rotations",
     "random_shape",
@@ -73,6 +74,26 @@ def frame_from_axis(axis: np.ndarray) -> np.ndarray:
     x /= np.sqrt(x @ x)
     y = _cross(z, x)
     return np.array([x, y, z]).T
+
+
+def tangent_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two orthonormal vectors spanning the plane tangent to the unit sphere at ``u``.
+
+    Parameters
+    ----------
+    u : array, shape (3,)
+        Unit vector.
+
+    Returns
+    -------
+    e1, e2 : array, shape (3,)
+        ``e1 = u x w / |u x w|`` with ``w`` the world axis least aligned with ``u``, and ``e2 = u x e1``.
+    """
+    helper = np.zeros(3)
+    helper[int(np.argmin(np.abs(u)))] = 1.0
+    e1 = np.cross(u, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(u, e1)
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:

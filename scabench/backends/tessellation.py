@@ -26,6 +26,7 @@ import numpy as np
 from reference_impl.shapes import Shape
 from scabench.backends._geometry import Frame, local_frame, support_local
 from scabench.backends.base import NoSignedDistance
+from scabench.geometry import tangent_basis
 
 __all__ = [
     "Level",
@@ -256,11 +257,7 @@ def _hausdorff(semi_axes: np.ndarray, h: float, vertices: np.ndarray, faces: np.
     step = SETTINGS.refine_step * 2.0 * np.pi / level.n_around
     for idx in np.argsort(gaps)[::-1][: SETTINGS.refine_starts]:
         u0 = cand[idx]
-        helper = np.zeros(3)
-        helper[int(np.argmin(np.abs(u0)))] = 1.0
-        e1 = np.cross(u0, helper)
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(u0, e1)
+        e1, e2 = tangent_basis(u0)
 
         def neg(x, u0=u0, e1=e1, e2=e2):
             u = u0 + x[0] * e1 + x[1] * e2

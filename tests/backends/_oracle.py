@@ -19,7 +19,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 import reference_impl as ri
-from scabench.geometry import random_rotation
+from scabench.geometry import random_rotation, tangent_basis
 
 
 def closest_segment_segment(p1, q1, p2, q2):
@@ -99,11 +99,7 @@ def oracle(A, B, n_start: int = 400, n_refine: int = 6) -> float:
     best = -np.inf
     for idx in np.argsort(vals)[::-1][:n_refine]:
         u0 = cand[idx]
-        helper = np.zeros(3)
-        helper[int(np.argmin(np.abs(u0)))] = 1.0
-        e1 = np.cross(u0, helper)
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(u0, e1)
+        e1, e2 = tangent_basis(u0)
         step = 0.2
         x0 = np.zeros(2)
         for _ in range(3):  # restarts shrink the simplex around the optimum
