@@ -19,6 +19,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 import reference_impl as ri
+from scabench.backends import get_backend
 from scabench.geometry import random_rotation, tangent_basis
 
 
@@ -180,3 +181,43 @@ def assert_convention(res, A, B, *, atol: float, surface_atol: float | None = No
     if surface_atol is not None:
         assert abs(on_surface(A, res.point_a)) <= surface_atol, ("point_a off A", on_surface(A, res.point_a))
         assert abs(on_surface(B, res.point_b)) <= surface_atol, ("point_b off B", on_surface(B, res.point_b))
+
+
+def sampled_outcomes(backend, kinds, rng, n: int, exact=closed_form, **pair_options):
+    """``n`` random pairs of ``kinds`` with their exact distance and what ``backend`` answers.
+
+    Parameters
+    ----------
+    backend : Backend
+    kinds : (str, str)
+    rng : numpy.random.Generator
+    n : int
+    exact : callable
+        ``exact(A, B)``: :func:`closed_form` (spheres and capsules) or :func:`oracle`.
+    **pair_options
+        Passed to :func:`random_pair` (``gap_range``).
+
+    Yields
+    ------
+    A, B : Shape
+    exact : float
+    outcome : DistanceResult or marker
+    """
+    for _ in range(n):
+        A, B = random_pair(*kinds, rng, **pair_options)
+        yield A, B, exact(A, B), backend.distance(A, B)
+
+
+def tessellated_answers(family: str, A, B, levels=("coarse", "medium", "fine")):
+    """What the tessellated backend ``family`` answers on one pair at each of ``levels``.
+
+    Yields
+    ------
+    distance : float
+        The distance of ``family@level``.
+    info : dict
+        Its ``pair_info`` (the two tessellations' Hausdorff errors ``hausdorff_a``, ``hausdorff_b``).
+    """
+    for level in levels:
+        backend = get_backend(f"{family}@{level}")
+        yield backend.distance(A, B).distance, backend.pair_info(A, B)

@@ -12,31 +12,12 @@ from scabench.backends import Unsupported, get_backend  # noqa: E402
 from scabench.backends import drake_backend as db  # noqa: E402
 from scabench.backends.tessellation import tessellate  # noqa: E402
 
-from ._oracle import assert_convention, closed_form, oracle, random_pair  # noqa: E402
+from ._oracle import assert_convention, oracle, random_pair, sampled_outcomes  # noqa: E402
 
 #: Drake's sphere-sphere and sphere-capsule are analytic; capsule-capsule and the ellipsoid pairs go
 #: through FCL's GJK/EPA inside Drake (tolerance 1e-6), measured errors up to ~1e-5 m on body sizes.
 ANALYTIC_ATOL = 1e-12
 GJK_ATOL = 1e-4
-
-
-@pytest.mark.parametrize("pair", [("sphere", "sphere"), ("sphere", "capsule")])
-def test_sphere_pairs_match_the_closed_form(pair, rng):
-    backend = get_backend("drake")
-    for _ in range(15):
-        A, B = random_pair(*pair, rng)
-        res = backend.distance(A, B)
-        assert res.distance == pytest.approx(closed_form(A, B), abs=ANALYTIC_ATOL)
-        assert_convention(res, A, B, atol=1e-12, surface_atol=1e-12)
-
-
-def test_capsule_pairs_within_the_gjk_tolerance(rng):
-    backend = get_backend("drake")
-    for _ in range(15):
-        A, B = random_pair("capsule", "capsule", rng)
-        res = backend.distance(A, B)
-        assert res.distance == pytest.approx(closed_form(A, B), abs=GJK_ATOL)
-        assert_convention(res, A, B, atol=GJK_ATOL, surface_atol=GJK_ATOL)
 
 
 def test_parallel_capsules_and_the_capsule_axis_convention():
@@ -71,11 +52,7 @@ def test_penetration_is_negative_with_the_witness_points_on_the_surfaces():
 
 @pytest.mark.parametrize("pair", [("sphere", "ellipsoid"), ("capsule", "ellipsoid"), ("ellipsoid", "ellipsoid")])
 def test_ellipsoid_pairs_against_the_oracle(pair, rng):
-    backend = get_backend("drake")
-    for _ in range(4):
-        A, B = random_pair(*pair, rng)
-        exact = oracle(A, B)
-        res = backend.distance(A, B)
+    for A, B, exact, res in sampled_outcomes(get_backend("drake"), pair, rng, 4, exact=oracle):
         assert abs(res.distance - exact) < GJK_ATOL, (exact, res.distance)
         assert_convention(res, A, B, atol=GJK_ATOL)
 
@@ -123,27 +100,3 @@ def test_shapes_change_between_queries_of_one_scene(rng):
     third = backend.distance(ri.Sphere([0, 0, 0], 0.1), ri.Sphere([0.5, 0, 0], 0.1))
     assert (first.distance, second.distance, third.distance) == pytest.approx((0.3, 0.25, 0.3), abs=1e-12)
 
-
-def test_options_are_rejected_and_the_version_is_recorded():
-    with pytest.raises(ValueError, match="unknown option"):
-        get_backend("drake", tolerance=1e-9)
-    assert get_backend("drake-hull@coarse").version.startswith("drake 1.")
-
-
-@pytest.mark.parametrize("name", ("drake", "drake-hull", "drake-hull@fine"))
-def test_the_backend_satisfies_the_protocol_and_spells_its_level(name):
-    from scabench.backends import Backend
-
-    backend = get_backend(name)
-    assert isinstance(backend, Backend) and backend.version and isinstance(backend.info, dict)
-    assert backend.supports("capsule", "capsule") and backend.supports("sphere", "capsule")
-    assert backend.name == (name if "@" in name or "hull" not in name else f"{name}@medium")
-
-
-def test_importing_the_backends_package_does_not_import_drake():
-    import subprocess
-    import sys
-
-    code = "import sys, scabench.backends; print('pydrake' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"

@@ -17,7 +17,14 @@ from scabench.backends.fcl_backend import _bvh  # noqa: E402
 from scabench.backends.tessellation import LEVEL_ORDER, tessellate  # noqa: E402
 from scabench.geometry import frame_from_axis  # noqa: E402
 
-from ._oracle import assert_convention, closed_form, oracle, random_pair  # noqa: E402
+from ._oracle import (  # noqa: E402
+    assert_convention,
+    closed_form,
+    oracle,
+    random_pair,
+    sampled_outcomes,
+    tessellated_answers,
+)
 
 #: FCL's GJK/EPA (libccd) tolerance is fixed at 1e-6 and not settable from python-fcl; measured
 #: errors on body-sized capsule pairs reach ~3e-5 m.
@@ -46,12 +53,8 @@ def tf(t, R=None):
 @pytest.mark.parametrize("pair", [("capsule", "capsule"), ("sphere", "capsule"), ("sphere", "sphere")])
 def test_unsigned_request_is_analytic_where_it_answers(pair, rng):
     """fcl-unsigned: exact (1e-12) whenever it returns a distance; the rest is flagged, never 0."""
-    backend = get_backend("fcl-unsigned")
     answered = 0
-    for _ in range(25):
-        A, B = random_pair(*pair, rng)
-        res = backend.distance(A, B)
-        exact = closed_form(A, B)
+    for A, B, exact, res in sampled_outcomes(get_backend("fcl-unsigned"), pair, rng, 25):
         if isinstance(res, NoSignedDistance):
             assert exact < 0 and res.code == "unsigned_sentinel" and pair != ("capsule", "capsule")
             continue
@@ -63,12 +66,8 @@ def test_unsigned_request_is_analytic_where_it_answers(pair, rng):
 
 @pytest.mark.parametrize("pair", [("capsule", "capsule"), ("sphere", "capsule"), ("sphere", "sphere")])
 def test_signed_request_goes_through_gjk_epa(pair, rng):
-    backend = get_backend("fcl")
     errors = []
-    for _ in range(25):
-        A, B = random_pair(*pair, rng)
-        res = backend.distance(A, B)
-        exact = closed_form(A, B)
+    for A, B, exact, res in sampled_outcomes(get_backend("fcl"), pair, rng, 25):
         assert_convention(res, A, B, atol=GJK_ATOL, surface_atol=WITNESS_ATOL)
         if -SHALLOW < exact < 0 and abs(res.distance) < 1e-9:
             continue  # the shallow-penetration sign error, see the characterisation test below
@@ -94,12 +93,9 @@ def test_characterisation_fcl_shallow_penetration_reported_as_touching():
 
 @pytest.mark.parametrize("pair", [("sphere", "ellipsoid"), ("capsule", "ellipsoid"), ("ellipsoid", "ellipsoid")])
 def test_ellipsoid_pairs_against_the_support_function_oracle(pair, rng):
-    backend = get_backend("fcl")
     errors = []
-    for _ in range(8):
-        A, B = random_pair(*pair, rng)
-        res = backend.distance(A, B)
-        errors.append(abs(res.distance - oracle(A, B)))
+    for A, B, exact, res in sampled_outcomes(get_backend("fcl"), pair, rng, 8, exact=oracle):
+        errors.append(abs(res.distance - exact))
         assert_convention(res, A, B, atol=GJK_ATOL, surface_atol=WITNESS_ATOL)
     # typical errors are at the solver tolerance; rare separated ellipsoid pairs are off by mm
     # (see test_characterisation_fcl_ellipsoid_gjk_error)
@@ -266,13 +262,10 @@ def test_mesh_and_hull_errors_shrink_and_stay_within_the_hausdorff_bound(pair):
     exact = closed_form(A, B) if set(pair) == {"capsule"} else oracle(A, B)
     for kind in ("fcl-mesh", "fcl-hull"):
         errors = []
-        for level in LEVEL_ORDER[:3]:
-            backend = get_backend(f"{kind}@{level}")
-            res = backend.distance(A, B)
-            info = backend.pair_info(A, B)
+        for distance, info in tessellated_answers(kind, A, B, LEVEL_ORDER[:3]):
             bound = info["hausdorff_a"] + info["hausdorff_b"]
-            assert exact - GJK_ATOL <= res.distance <= exact + bound + GJK_ATOL  # inscribed: never closer
-            errors.append(res.distance - exact)
+            assert exact - GJK_ATOL <= distance <= exact + bound + GJK_ATOL  # inscribed: never closer
+            errors.append(distance - exact)
         # nested levels: non-increasing, strictly better from coarse to fine
         assert errors[0] >= errors[1] - GJK_ATOL and errors[1] >= errors[2] - GJK_ATOL and errors[0] > errors[2], (kind, errors)
 

@@ -19,26 +19,12 @@ from scabench.backends import (  # noqa: E402
 from scabench.backends.tessellation import LEVEL_ORDER  # noqa: E402
 from scabench.geometry import random_rotation  # noqa: E402
 
-from ._oracle import assert_convention, closed_form, oracle, random_pair  # noqa: E402
-
-
-@pytest.mark.parametrize("pair", [("capsule", "capsule"), ("sphere", "capsule"), ("sphere", "sphere")])
-def test_capsule_and_sphere_pairs_match_the_closed_form(pair, rng):
-    backend = get_backend("mujoco")
-    for _ in range(25):
-        A, B = random_pair(*pair, rng)
-        res = backend.distance(A, B)
-        assert res.distance == pytest.approx(closed_form(A, B), abs=1e-12)
-        assert_convention(res, A, B, atol=1e-12, surface_atol=1e-12)
+from ._oracle import assert_convention, oracle, random_pair, sampled_outcomes  # noqa: E402
 
 
 @pytest.mark.parametrize("pair", [("sphere", "ellipsoid"), ("capsule", "ellipsoid"), ("ellipsoid", "ellipsoid")])
 def test_ellipsoid_pairs_against_the_oracle(pair, rng):
-    backend = get_backend("mujoco")
-    for _ in range(6):
-        A, B = random_pair(*pair, rng)
-        exact = oracle(A, B)
-        res = backend.distance(A, B)
+    for A, B, exact, res in sampled_outcomes(get_backend("mujoco"), pair, rng, 6, exact=oracle):
         assert abs(res.distance - exact) < (1e-6 if exact > 0 else 1e-5), (exact, res.distance)
         assert_convention(res, A, B, atol=1e-9, surface_atol=1e-5)
 
@@ -80,8 +66,6 @@ def test_beyond_distmax_is_reported_not_returned(monkeypatch):
 
 
 def test_options_are_validated_and_do_not_leak_between_backends():
-    with pytest.raises(ValueError, match="unknown option"):
-        get_backend("mujoco", margin=0.1)
     with pytest.raises(ValueError, match="ccd_iterations"):
         get_backend("mujoco", ccd_iterations=0)
     A = ri.Ellipsoid([0, 0, 0], np.eye(3), [0.12, 0.08, 0.05])

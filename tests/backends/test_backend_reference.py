@@ -9,7 +9,7 @@ import reference_impl as ri
 from scabench.backends import BatchResult, Unsupported, distance_batch, get_backend
 from scabench.backends.reference import ReferenceBackend
 
-from ._oracle import assert_convention, closed_form, oracle, random_pair
+from ._oracle import assert_convention, closed_form, oracle, random_pair, sampled_outcomes
 
 
 def test_not_implemented_becomes_unsupported_never_a_number():
@@ -27,11 +27,8 @@ def test_not_implemented_becomes_unsupported_never_a_number():
 @pytest.mark.usefixtures("reference_ready")
 @pytest.mark.parametrize("pair", [("capsule", "capsule"), ("sphere", "capsule"), ("ellipsoid", "elliptical_capsule")])
 def test_reference_backend_is_exact(pair, rng):
-    backend = get_backend("reference")
-    for _ in range(4):
-        A, B = random_pair(*pair, rng)
-        res = backend.distance(A, B)
-        exact = closed_form(A, B) if set(pair) <= {"sphere", "capsule"} else oracle(A, B)
+    exact_distance = closed_form if set(pair) <= {"sphere", "capsule"} else oracle
+    for A, B, exact, res in sampled_outcomes(get_backend("reference"), pair, rng, 4, exact=exact_distance):
         assert res.distance == pytest.approx(exact, abs=1e-9)
         assert_convention(res, A, B, atol=1e-9, surface_atol=1e-9)
 
