@@ -80,19 +80,17 @@ def test_every_builtin_satisfies_the_protocol(name):
         assert backend.name == name
 
 
-def test_registry_rejects_bad_names_and_levels():
-    with pytest.raises(ValueError, match="unknown backend"):
-        get_backend("bullet")
-    with pytest.raises(ValueError, match="takes no @level"):
-        get_backend("coal@fine")
-    with pytest.raises(ValueError, match="level"):
-        get_backend("coal-hull@ultra")
-    with pytest.raises(ValueError, match="level"):
-        get_backend("coal-hull@fine", level="coarse")
-    with pytest.raises(ValueError, match="unknown option"):
-        get_backend("coal", epa_tol=1e-6)
-    with pytest.raises(ValueError, match="epa_tolerance"):
-        get_backend("coal", epa_tolerance=-1.0)
+@pytest.mark.parametrize(("name", "options", "match"), [
+    ("bullet", {}, "unknown backend"),
+    ("coal@fine", {}, "takes no @level"),
+    ("coal-hull@ultra", {}, "level"),
+    ("coal-hull@fine", {"level": "coarse"}, "level"),
+    ("coal", {"epa_tol": 1e-6}, "unknown option"),
+    ("coal", {"epa_tolerance": -1.0}, "epa_tolerance"),
+])
+def test_registry_rejects_bad_names_levels_and_options(name, options, match):
+    with pytest.raises(ValueError, match=match):
+        get_backend(name, **options)
 
 
 def test_distance_rejects_bad_input():

@@ -22,14 +22,7 @@ from scabench.backends.coal_backend import _bvh  # noqa: E402
 from scabench.backends.tessellation import LEVEL_ORDER, tessellate  # noqa: E402
 from scabench.geometry import frame_from_axis  # noqa: E402
 
-from ._oracle import (  # noqa: E402
-    assert_convention,
-    closed_form,
-    oracle,
-    random_pair,
-    sampled_outcomes,
-    tessellated_answers,
-)
+from ._oracle import assert_convention, closed_form, oracle, random_pair, sampled_outcomes, tessellated_answers  # noqa: E402
 
 DBL_MAX = sys.float_info.max
 GJK_TOLERANCE = coal.DistanceRequest().gjk_tolerance  # 1e-6

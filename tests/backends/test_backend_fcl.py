@@ -17,14 +17,7 @@ from scabench.backends.fcl_backend import _bvh  # noqa: E402
 from scabench.backends.tessellation import LEVEL_ORDER, tessellate  # noqa: E402
 from scabench.geometry import frame_from_axis  # noqa: E402
 
-from ._oracle import (  # noqa: E402
-    assert_convention,
-    closed_form,
-    oracle,
-    random_pair,
-    sampled_outcomes,
-    tessellated_answers,
-)
+from ._oracle import assert_convention, closed_form, oracle, random_pair, sampled_outcomes, tessellated_answers  # noqa: E402
 
 #: FCL's GJK/EPA (libccd) tolerance is fixed at 1e-6 and not settable from python-fcl; measured
 #: errors on body-sized capsule pairs reach ~3e-5 m.
