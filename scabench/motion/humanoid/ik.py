@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from scabench.motion.humanoid.kinematics import _angular_jacobian, _fk, _point, _point_jacobian
+from scabench.motion.humanoid.kinematics import _angular_jacobian, _fk, _fk_buffers, _point, _point_jacobian
 from scabench.motion.humanoid.model import Humanoid
 
 __all__ = [
@@ -391,15 +391,11 @@ def _track(q0, pos_body, pos_local, pos_targets, pos_w, ori_body, ori_targets, o
            parent_body, origin, axis, dof, mask, lower, upper, active, damping, feedback, max_weight,
            iterations, use_weights, n_frames, max_step):
     n = q0.shape[0]
-    n_bodies = mask.shape[0]
-    n_joints = parent_body.shape[0]
     m = 3 * (pos_body.shape[0] + ori_body.shape[0])
     qs = np.empty((n_frames, n))
     ws = np.ones((n_frames, n))
     bound = np.zeros((n_frames, n), dtype=np.bool_)
-    R = np.empty((n_bodies, 3, 3))
-    p = np.empty((n_bodies, 3))
-    axis_w = np.empty((n_joints, 3))
+    R, p, axis_w = _fk_buffers(parent_body, mask)
     J = np.zeros((m, n))
     rhs = np.zeros(m)
     w = np.ones(n)

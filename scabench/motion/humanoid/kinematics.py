@@ -76,6 +76,15 @@ def _fk(q, parent_body, origin, axis, dof, R, p, axis_w):
 
 
 @nb.njit(cache=True)
+def _fk_buffers(parent_body, mask):
+    """Uninitialised R (n_bodies, 3, 3), p (n_bodies, 3) and axis_w (n_joints, 3) for :func:`_fk`, sized by
+    the body-joint mask (n_bodies, n_joints) and the joints' parent bodies (n_joints,)."""
+    n_bodies = mask.shape[0]
+    n_joints = parent_body.shape[0]
+    return np.empty((n_bodies, 3, 3)), np.empty((n_bodies, 3)), np.empty((n_joints, 3))
+
+
+@nb.njit(cache=True)
 def _fk_batch(qs, parent_body, origin, axis, dof, n_bodies):
     T = qs.shape[0]
     n_joints = parent_body.shape[0]
@@ -133,11 +142,7 @@ def _landmarks_batch(R, p, lm_body, lm_local):
 @nb.njit(cache=True)
 def _landmark_jacobian_batch(qs, parent_body, origin, axis, dof, mask, n_dof, lm_body, lm_local):
     T = qs.shape[0]
-    n_bodies = mask.shape[0]
-    n_joints = parent_body.shape[0]
-    R = np.empty((n_bodies, 3, 3))
-    p = np.empty((n_bodies, 3))
-    axis_w = np.empty((n_joints, 3))
+    R, p, axis_w = _fk_buffers(parent_body, mask)
     x = np.empty(3)
     J = np.zeros((T, 3, n_dof))
     for t in range(T):
@@ -150,11 +155,7 @@ def _landmark_jacobian_batch(qs, parent_body, origin, axis, dof, mask, n_dof, lm
 @nb.njit(cache=True)
 def _angular_jacobian_batch(qs, parent_body, origin, axis, dof, mask, n_dof, body):
     T = qs.shape[0]
-    n_bodies = mask.shape[0]
-    n_joints = parent_body.shape[0]
-    R = np.empty((n_bodies, 3, 3))
-    p = np.empty((n_bodies, 3))
-    axis_w = np.empty((n_joints, 3))
+    R, p, axis_w = _fk_buffers(parent_body, mask)
     J = np.zeros((T, 3, n_dof))
     for t in range(T):
         _fk(qs[t], parent_body, origin, axis, dof, R, p, axis_w)
