@@ -179,36 +179,30 @@ class Humanoid:
     def n_bodies(self) -> int:
         return len(self.bodies)
 
-    def dof_index(self, name: str) -> int:
+    def _index(self, names, name: str, what: str, plural: str) -> int:
+        """Position of ``name`` in ``names``; ``KeyError`` naming the model file and every ``what`` otherwise."""
         try:
-            return self.dof_names.index(name)
+            return names.index(name)
         except ValueError:
-            raise KeyError(f"{self.source}: no joint {name!r}; joints: {', '.join(self.dof_names)}") from None
+            raise KeyError(f"{self.source}: no {what} {name!r}; {plural}: {', '.join(names)}") from None
+
+    def dof_index(self, name: str) -> int:
+        return self._index(self.dof_names, name, "joint", "joints")
 
     def dof_indices(self, names) -> np.ndarray:
         return np.array([self.dof_index(n) for n in names], dtype=np.int64)
 
     def body_index(self, name: str) -> int:
-        try:
-            return self.bodies.index(name)
-        except ValueError:
-            raise KeyError(f"{self.source}: no body {name!r}; bodies: {', '.join(self.bodies)}") from None
+        return self._index(self.bodies, name, "body", "bodies")
 
     def landmark_index(self, name: str) -> int:
-        try:
-            return self.landmark_names.index(name)
-        except ValueError:
-            raise KeyError(f"{self.source}: no landmark {name!r}; landmarks: {', '.join(self.landmark_names)}") from None
+        return self._index(self.landmark_names, name, "landmark", "landmarks")
 
     def landmark_indices(self, names) -> np.ndarray:
         return np.array([self.landmark_index(n) for n in names], dtype=np.int64)
 
     def volume_index(self, name: str) -> int:
-        names = [v.name for v in self.volumes]
-        try:
-            return names.index(name)
-        except ValueError:
-            raise KeyError(f"{self.source}: no volume {name!r}; volumes: {', '.join(names)}") from None
+        return self._index(self.volume_names, name, "volume", "volumes")
 
     @functools.cached_property
     def volume_names(self) -> tuple:
