@@ -25,6 +25,25 @@ MAIN_CLIP = "cmu_94_01_indian_dance"
 #: Errors (mm) at or below this print as "<= 1e-09" (rounding of a metre-scale double), exact zeros as 0.
 EXACT_MM = 1e-9
 NOT_SUPPORTED = "not supported"
+#: Captions of the figures whose wording does not depend on the run.
+CAPTIONS = {
+    "fig1_humanoid": "Fig. 1: the Table II humanoid and its collision volumes (zero posture).",
+    "errors": (
+        "|error| in mm against the exact reference, one panel per pair type, every answered case of every "
+        "backend (dots; the bar is the worst case). The reference is the black zero line; answers within "
+        "1e-12 m of it (rounding of a double) sit on it as crosses. Symmetric-log axis, linear below 1e-9 mm."),
+    "error_vs_resolution": (
+        "Worst and median |error| (mm) of the tessellated backends against the vertices per shape of "
+        "their tessellation level, for the BVH meshes and the convex hulls, with the tessellations' "
+        "Hausdorff bound H_A + H_B (grey: median and 99th percentile over the level's cases)."),
+    "performance": (
+        "Time per pair (ns, log scale) per pair type, measured in one process: the exact batch kernels and "
+        "the paper variant per pair of a batch, coal's raw call per pair, and each library per call through "
+        "its adapter (open markers; the adapter's input checks and output validation included)."),
+    "performance_history": (
+        "Each benchmark's kernel time over coal's per-call time (same run) across the recorded commits, one "
+        "panel per benchmark size; below the dashed line the kernel is faster than coal."),
+}
 
 
 def anchor(title: str) -> str:
@@ -199,33 +218,17 @@ def _figures(out: Path, accuracy, dance, clips, perf, history) -> dict:
     from scabench.report import figures as fig
 
     model = load_humanoid()
-    made = {"fig1_humanoid": ("Fig. 1: the Table II humanoid and its collision volumes (zero posture).",
-                              fig.humanoid_figure(model, np.zeros(model.n_dof)))}
+    made = {"fig1_humanoid": (CAPTIONS["fig1_humanoid"], fig.humanoid_figure(model, np.zeros(model.n_dof)))}
     if clips:
         made.update(_dance_figures(out, model, dance, clips))
     if accuracy is not None and len(accuracy):
-        made["errors"] = (
-            "|error| in mm against the exact reference, one panel per pair type, every answered case of every "
-            "backend (dots; the bar is the worst case). The reference is the black zero line; answers within "
-            "1e-12 m of it (rounding of a double) sit on it as crosses. Symmetric-log axis, linear below 1e-9 mm.",
-            fig.error_distribution_figure(accuracy))
+        made["errors"] = (CAPTIONS["errors"], fig.error_distribution_figure(accuracy))
         if "tessellation" in accuracy.columns and accuracy["tessellation"].notna().any():
-            made["error_vs_resolution"] = (
-                "Worst and median |error| (mm) of the tessellated backends against the vertices per shape of "
-                "their tessellation level, for the BVH meshes and the convex hulls, with the tessellations' "
-                "Hausdorff bound H_A + H_B (grey: median and 99th percentile over the level's cases).",
-                fig.error_vs_resolution_figure(accuracy))
+            made["error_vs_resolution"] = (CAPTIONS["error_vs_resolution"], fig.error_vs_resolution_figure(accuracy))
     if perf is not None and len(perf):
-        made["performance"] = (
-            "Time per pair (ns, log scale) per pair type, measured in one process: the exact batch kernels and "
-            "the paper variant per pair of a batch, coal's raw call per pair, and each library per call through "
-            "its adapter (open markers; the adapter's input checks and output validation included).",
-            fig.performance_figure(perf))
+        made["performance"] = (CAPTIONS["performance"], fig.performance_figure(perf))
     if history is not None and len(history):
-        made["performance_history"] = (
-            "Each benchmark's kernel time over coal's per-call time (same run) across the recorded commits, one "
-            "panel per benchmark size; below the dashed line the kernel is faster than coal.",
-            fig.history_figure(history))
+        made["performance_history"] = (CAPTIONS["performance_history"], fig.history_figure(history))
     _write_figures(out, made)
     return made
 
