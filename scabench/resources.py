@@ -132,17 +132,22 @@ def _env_dir(var: str) -> Path | None:
     return Path(value).expanduser() if value else None
 
 
+def _user_dir(var: str, platform_dir: str) -> Path:
+    """``$var`` if set, else ``platformdirs.<platform_dir>("scabench")`` (platformdirs imported only then)."""
+    env = _env_dir(var)
+    if env is not None:
+        return env
+    import platformdirs
+
+    return Path(getattr(platformdirs, platform_dir)("scabench", appauthor=False))
+
+
 def user_data_dir() -> Path:
     """The per-user data folder, ``$SCABENCH_DATA_DIR`` or ``platformdirs.user_data_dir("scabench")``.
 
     Not created here; writers create what they need.
     """
-    env = _env_dir(DATA_DIR_ENV_VAR)
-    if env is not None:
-        return env
-    import platformdirs
-
-    return Path(platformdirs.user_data_dir("scabench", appauthor=False))
+    return _user_dir(DATA_DIR_ENV_VAR, "user_data_dir")
 
 
 def user_cache_dir() -> Path:
@@ -150,12 +155,7 @@ def user_cache_dir() -> Path:
 
     Not created here; writers create what they need.
     """
-    env = _env_dir(CACHE_DIR_ENV_VAR)
-    if env is not None:
-        return env
-    import platformdirs
-
-    return Path(platformdirs.user_cache_dir("scabench", appauthor=False))
+    return _user_dir(CACHE_DIR_ENV_VAR, "user_cache_dir")
 
 
 def found_dir() -> Path:
