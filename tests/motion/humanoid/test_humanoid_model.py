@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from edited_files import edited_file_error
 
 from scabench.motion.humanoid import DEFAULT_MODEL, load_humanoid
 from scabench.motion.humanoid.kinematics import landmark_positions
@@ -166,13 +167,8 @@ INVALID = [
 
 @pytest.mark.parametrize("old, new, field, words", INVALID, ids=[i[2] for i in INVALID])
 def test_validation_errors_name_the_file_and_field(tmp_path, old, new, field, words):
-    text = DEFAULT_MODEL.read_text()
-    assert old in text, old
     path = tmp_path / "bad_humanoid.toml"
-    path.write_text(text.replace(old, new, 1))
-    with pytest.raises(ValueError) as info:
-        load_humanoid(path)
-    message = str(info.value)
+    message = edited_file_error(load_humanoid, path, DEFAULT_MODEL.read_text(), old, new)
     assert message.startswith(f"{path}: {field}:"), message
     assert words in message, message
 

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from edited_files import edited_file_error
 from scipy.spatial.transform import Rotation
 
 from scabench.motion.mocap import global_transforms, load_bvh, parse_bvh
@@ -128,13 +129,8 @@ MALFORMED = [
 
 @pytest.mark.parametrize("what, old, new, line, words", MALFORMED, ids=[m[0] for m in MALFORMED])
 def test_malformed_file_names_file_and_line(tmp_path, what, old, new, line, words):
-    text = chain_text()
-    assert old in text, what
     path = tmp_path / "broken.bvh"
-    path.write_text(text.replace(old, new, 1))
-    with pytest.raises(ValueError) as info:
-        load_bvh(path)
-    message = str(info.value)
+    message = edited_file_error(load_bvh, path, chain_text(), old, new)
     assert str(path) in message
     assert f"line {line}:" in message, message
     assert words in message, message

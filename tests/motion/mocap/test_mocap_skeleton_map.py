@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from edited_files import edited_file_error
 
 from scabench.motion.mocap import (
     LANDMARKS,
@@ -92,14 +93,10 @@ def test_user_map_for_another_skeleton():
     ],
 )
 def test_map_validation_names_the_field(tmp_path, old, new, field):
-    text = CUSTOM_MAP.read_text()
-    assert old in text
     path = tmp_path / "bad_map.toml"
-    path.write_text(text.replace(old, new, 1))
-    with pytest.raises(ValueError) as info:
-        load_skeleton_map(path)
-    assert str(path) in str(info.value)
-    assert f": {field}:" in str(info.value), str(info.value)
+    message = edited_file_error(load_skeleton_map, path, CUSTOM_MAP.read_text(), old, new)
+    assert str(path) in message
+    assert f": {field}:" in message, message
 
 
 def test_map_with_missing_joints_is_refused():
