@@ -8,6 +8,7 @@ misbehaves only on marked inputs (so its warm-up queries are answered).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -121,6 +122,14 @@ def _pairs(seed: int = 0, n: int = 4) -> list:
 
 def _marked(radius: float):
     return ri.Capsule([0.0, 0.0, 0.0], [0.0, 0.0, 0.2], 0.05), ri.Sphere([0.3, 0.0, 0.0], radius)
+
+
+@contextlib.contextmanager
+def _started_remote(seed: int):
+    """A RemoteBackend of the test backend whose worker has answered one query; yields it and the worker's pid."""
+    with RemoteBackend("watchdog_plugin:make", CALL_S, WARM_UP_S) as remote:
+        remote.distance(*_pairs(seed, 1)[0])
+        yield remote, remote.process.pid
 
 
 def _assert_same(got, expected) -> None:
@@ -276,9 +285,7 @@ def test_remote_backend_answers_like_the_in_process_backend(plugin):
 
 def test_remote_backend_raises_query_timeout_and_replaces_the_worker(plugin):
     A, B = _marked(plugin.HANG)
-    with RemoteBackend("watchdog_plugin:make", CALL_S, WARM_UP_S) as remote:
-        remote.distance(*_pairs(5, 1)[0])
-        worker = remote.process.pid
+    with _started_remote(5) as (remote, worker):
         with pytest.raises(QueryTimeout, match=r"^marked: the query did not return within 1 s$") as info:
             remote.distance(A, B)
         exc = info.value
@@ -292,9 +299,7 @@ def test_remote_backend_raises_query_timeout_and_replaces_the_worker(plugin):
 
 def test_remote_backend_raises_query_crashed_when_the_worker_dies(plugin):
     A, B = _marked(plugin.CRASH)
-    with RemoteBackend("watchdog_plugin:make", CALL_S, WARM_UP_S) as remote:
-        remote.distance(*_pairs(7, 1)[0])
-        worker = remote.process.pid
+    with _started_remote(7) as (remote, worker):
         with pytest.raises(QueryCrashed, match=r"the worker died inside the query") as info:
             remote.distance(A, B)
         assert info.value.finding == "crash" and (info.value.a, info.value.b) == (A, B)
@@ -304,9 +309,7 @@ def test_remote_backend_raises_query_crashed_when_the_worker_dies(plugin):
 
 
 def test_remote_backend_passes_on_what_the_backend_raised(plugin):
-    with RemoteBackend("watchdog_plugin:make", CALL_S, WARM_UP_S) as remote:
-        remote.distance(*_pairs(9, 1)[0])
-        worker = remote.process.pid
+    with _started_remote(9) as (remote, worker):
         with pytest.raises(RuntimeError, match="marked input refused"):
             remote.distance(*_marked(plugin.RAISE))
         assert remote.process.pid == worker and remote.restarts == 0  # the worker is fine: kept
