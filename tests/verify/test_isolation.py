@@ -19,6 +19,7 @@ from cli_runs import OVERLAPPING_SPECIAL, TINY_FAMILY, run_cli
 from scabench.runs.lifecycle import make_temp_folder, pid_alive
 
 PLUGIN = '''\
+import functools
 import math
 import os
 import signal
@@ -53,24 +54,11 @@ class Misbehaving:
         return ri.DistanceResult(math.nan, r.point_a, r.point_b, r.normal)
 
 
-def raises():
-    return Misbehaving("raises")
-
-
-def string():
-    return Misbehaving("string")
-
-
-def nan():
-    return Misbehaving("nan")
-
-
-def hangs():
-    return Misbehaving("hangs")
-
-
-def crashes():
-    return Misbehaving("crashes")
+raises = functools.partial(Misbehaving, "raises")
+string = functools.partial(Misbehaving, "string")
+nan = functools.partial(Misbehaving, "nan")
+hangs = functools.partial(Misbehaving, "hangs")
+crashes = functools.partial(Misbehaving, "crashes")
 
 
 def factory_raises():

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -215,24 +216,11 @@ class Misbehaving:
         return res
 
 
-def make_reference_without_penetration():
-    return ReferenceWithout()
-
-
-def make_raising():
-    return Misbehaving("raise")
-
-
-def make_nan():
-    return Misbehaving("nan")
-
-
-def make_hanging():
-    return Misbehaving("hang")
-
-
-def make_exiting():
-    return Misbehaving("exit")
+make_reference_without_penetration = ReferenceWithout
+make_raising = functools.partial(Misbehaving, "raise")
+make_nan = functools.partial(Misbehaving, "nan")
+make_hanging = functools.partial(Misbehaving, "hang")
+make_exiting = functools.partial(Misbehaving, "exit")
 
 
 HERE = __name__  # importable by this name in the watched worker: pytest put its root on sys.path
