@@ -77,18 +77,9 @@ def frame_from_axis(axis: np.ndarray) -> np.ndarray:
 
 
 def tangent_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two orthonormal vectors spanning the plane tangent to the unit sphere at ``u``.
-
-    Parameters
-    ----------
-    u : array, shape (3,)
-        Unit vector.
-
-    Returns
-    -------
-    e1, e2 : array, shape (3,)
-        ``e1 = u x w / |u x w|`` with ``w`` the world axis least aligned with ``u``, and ``e2 = u x e1``.
-    """
+    """Orthonormal ``e1, e2``, each shape (3,), spanning the plane tangent to the unit sphere at the unit
+    vector ``u``, shape (3,): ``e1 = u x w / |u x w|`` with ``w`` the world axis least aligned with ``u``,
+    and ``e2 = u x e1``."""
     helper = np.zeros(3)
     helper[int(np.argmin(np.abs(u)))] = 1.0
     e1 = np.cross(u, helper)
