@@ -25,6 +25,7 @@ __all__ = [
     "bounding_sphere",
     "bounding_reach",
     "primitive_kind",
+    "primitive_size",
     "outward_normal",
     "support_local",
 ]
@@ -132,6 +133,42 @@ def primitive_kind(shape: Shape, frame: Frame) -> str:
     if shape.kind == "capsule" and frame.half_length == 0.0:
         return "sphere"
     return shape.kind
+
+
+def primitive_size(shape: Shape, library: str, degenerate_length: float = 0.0,
+                   zero_length_as_sphere: bool = True) -> tuple[str, tuple, Frame]:
+    """The library primitive that stands for a sphere, capsule or ellipsoid: its kind, size and frame.
+
+    Parameters
+    ----------
+    shape : Sphere, Capsule or Ellipsoid
+        A single shape.
+    library : str
+        The library's name, for the error on any other shape.
+    degenerate_length : float
+        As for :func:`local_frame`.
+    zero_length_as_sphere : bool
+        Whether a zero-length capsule is a sphere (else a capsule of length 0).
+
+    Returns
+    -------
+    kind : str
+        ``"sphere"``, ``"capsule"`` or ``"ellipsoid"``.
+    size : tuple of float
+        ``(radius,)``; ``(radius, length)``, the length ``2 h`` of the segment along local z; or the
+        semi-axes ``(a, b, c)``.
+    frame : Frame
+    """
+    frame = local_frame(shape, degenerate_length)
+    a, b, c = (float(x) for x in frame.semi_axes)
+    kind = primitive_kind(shape, frame) if zero_length_as_sphere else shape.kind
+    if kind == "sphere":
+        return kind, (a,), frame
+    if kind == "capsule":
+        return kind, (a, 2.0 * float(frame.half_length)), frame
+    if kind == "ellipsoid":
+        return kind, (a, b, c), frame
+    raise ValueError(f"no {library} primitive for {shape.kind}")  # guarded by the adapters' unsupported kinds
 
 
 def support_local(semi_axes: np.ndarray, half_length: float, u: np.ndarray) -> np.ndarray:

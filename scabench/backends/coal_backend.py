@@ -24,7 +24,7 @@ import coal  # noqa: E402  (the registry imports this module only when coal is i
 import numpy as np
 
 from reference_impl.shapes import Shape
-from scabench.backends._geometry import Frame, local_frame, primitive_kind
+from scabench.backends._geometry import Frame, primitive_size
 from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
 from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, bvh_marker
 
@@ -72,17 +72,12 @@ def _transform(frame: Frame) -> coal.Transform3s:
     return coal.Transform3s(np.array(frame.rotation), np.array(frame.translation))
 
 
+_PRIMITIVES = {"sphere": coal.Sphere, "capsule": coal.Capsule, "ellipsoid": coal.Ellipsoid}
+
+
 def _primitive(shape: Shape):
-    frame = local_frame(shape, SETTINGS.degenerate_capsule_length)
-    a, b, c = (float(x) for x in frame.semi_axes)
-    kind = primitive_kind(shape, frame)
-    if kind == "sphere":
-        return coal.Sphere(a), frame
-    if kind == "capsule":
-        return coal.Capsule(a, 2.0 * frame.half_length), frame
-    if kind == "ellipsoid":
-        return coal.Ellipsoid(a, b, c), frame
-    raise ValueError(f"no coal primitive for {shape.kind}")  # guarded by _unsupported_reason
+    kind, size, frame = primitive_size(shape, "coal", SETTINGS.degenerate_capsule_length)
+    return _PRIMITIVES[kind](*size), frame
 
 
 def _check_options(options: dict) -> dict:

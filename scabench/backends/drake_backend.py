@@ -44,7 +44,7 @@ from pydrake.geometry import (  # noqa: E402  (the registry imports this module 
 from pydrake.math import RigidTransform, RotationMatrix
 
 from reference_impl.shapes import Shape
-from scabench.backends._geometry import Frame, local_frame, primitive_kind
+from scabench.backends._geometry import Frame, primitive_size
 from scabench.backends.base import (
     BackendBase,
     Outcome,
@@ -84,16 +84,7 @@ class _Geometry:
 
 
 def _primitive(shape: Shape) -> _Geometry:
-    frame = local_frame(shape)
-    a, b, c = (float(x) for x in frame.semi_axes)
-    kind = primitive_kind(shape, frame)
-    if kind == "sphere":
-        return _Geometry("sphere", (a,), frame)
-    if kind == "capsule":
-        return _Geometry("capsule", (a, 2.0 * float(frame.half_length)), frame)
-    if kind == "ellipsoid":
-        return _Geometry("ellipsoid", (a, b, c), frame)
-    raise ValueError(f"no Drake primitive for {shape.kind}")  # guarded by _unsupported_reason
+    return _Geometry(*primitive_size(shape, "Drake"))
 
 
 def _hull(mesh: LocalMesh, frame: Frame) -> _Geometry:

@@ -24,7 +24,7 @@ import fcl  # noqa: E402  (the registry imports this module only when python-fcl
 import numpy as np
 
 from reference_impl.shapes import Shape
-from scabench.backends._geometry import Frame, local_frame
+from scabench.backends._geometry import Frame, primitive_size
 from scabench.backends.base import BackendBase, NoSignedDistance, Outcome
 from scabench.backends.tessellation import DEFAULT_LEVEL, LocalMesh, TessellatedMixin, bvh_marker
 
@@ -73,18 +73,12 @@ def _transform(frame: Frame) -> fcl.Transform:
     return fcl.Transform(np.array(frame.rotation), np.array(frame.translation))
 
 
+_PRIMITIVES = {"sphere": fcl.Sphere, "capsule": fcl.Capsule, "ellipsoid": fcl.Ellipsoid}
+
+
 def _primitive(shape: Shape, zero_length_as_sphere: bool) -> tuple[object, Frame]:
-    frame = local_frame(shape, SETTINGS.degenerate_capsule_length)
-    a, b, c = (float(x) for x in frame.semi_axes)
-    if shape.kind == "sphere":
-        return fcl.Sphere(a), frame
-    if shape.kind == "capsule":
-        if frame.half_length == 0.0 and zero_length_as_sphere:
-            return fcl.Sphere(a), frame
-        return fcl.Capsule(a, 2.0 * frame.half_length), frame
-    if shape.kind == "ellipsoid":
-        return fcl.Ellipsoid(a, b, c), frame
-    raise ValueError(f"no FCL primitive for {shape.kind}")  # guarded by _unsupported_reason
+    kind, size, frame = primitive_size(shape, "FCL", SETTINGS.degenerate_capsule_length, zero_length_as_sphere)
+    return _PRIMITIVES[kind](*size), frame
 
 
 def _concentric_spheres(g1, f1: Frame, g2, f2: Frame) -> bool:

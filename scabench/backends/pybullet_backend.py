@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from reference_impl.shapes import Shape
-from scabench.backends._geometry import Frame, bounding_reach, local_frame
+from scabench.backends._geometry import Frame, bounding_reach, primitive_size
 from scabench.backends.base import (
     OUTPUT_CHECKS,
     BackendBase,
@@ -175,11 +175,8 @@ def _client() -> _Client:
 
 
 def _primitive_key(shape: Shape) -> tuple[tuple, Frame]:
-    frame = local_frame(shape)
-    r = float(frame.semi_axes[0])
-    if shape.kind == "sphere" or frame.half_length == 0.0:
-        return ("sphere", r), frame
-    return ("capsule", r, 2.0 * float(frame.half_length)), frame
+    kind, size, frame = primitive_size(shape, "pybullet")
+    return (kind, *size), frame
 
 
 def _make_primitive(key: tuple):
