@@ -650,7 +650,9 @@ def _write_pages(out: Path, manifest: dict, blocks: list, figs: dict) -> None:
 
     git = manifest["git"]
     v = manifest["versions"]
-    prov = (f"Commit `{git['commit']}`{' (dirty)' if git['dirty'] else ''}; Python {v['python']}, numpy {v['numpy']}, "
+    commit = (f"Commit `{git['commit']}`{' (dirty)' if git['dirty'] else ''}" if git["commit"]
+              else "Commit unknown (an installed package, not a git checkout)")
+    prov = (f"{commit}; Python {v['python']}, numpy {v['numpy']}, "
             f"python-fcl {v.get('python-fcl')}, coal {v.get('coal')}, trimesh {v.get('trimesh')}; "
             f"{manifest['machine']['cpu']} ({manifest['machine']['cores']} cores); seed {manifest['seed']}; "
             f"{manifest['started']} to {manifest['finished']}.")

@@ -23,6 +23,7 @@ from scabench.motion.data import clip_path, load_clip_registry
 from scabench.perf.timing import perf_columns
 from scabench.report.plan import SuiteOptions, plan_units
 from scabench.report.render import render_report
+from scabench.resources import checkout_root
 from scabench.runs.machine import describe_machine
 from scabench.runs.units import run_units
 from scabench.runs.warm_up import warm_up_kernels
@@ -60,6 +61,8 @@ def _git() -> dict:
         except (OSError, subprocess.SubprocessError):
             return ""
 
+    if checkout_root() is None:  # an installed package: a git repository around it would be someone else's
+        return {"commit": None, "dirty": False}
     commit = run("rev-parse", "HEAD")
     dirty = bool(run("status", "--porcelain", "--untracked-files=no"))
     return {"commit": commit or None, "dirty": dirty}
