@@ -155,7 +155,7 @@ def _compile(groups, args) -> None:
     """Compile the kernels a command needs before its work starts (a progress step on a cold cache)."""
     from scabench.runs.warm_up import compile_kernels
 
-    compile_kernels(groups, progress=not getattr(args, "no_progress", False))
+    compile_kernels(groups, progress=not args.no_progress)
 
 
 def _format_summary(summary) -> str:
@@ -366,6 +366,7 @@ def _add_dance(sub):
                    help=f"some of {', '.join(VARIANTS)} (default: all)")
     p.add_argument("--theta-col-deg", type=_angle_deg, default=2.0, help="collision-avoidance angle (default: %(default)s)")
     p.add_argument("--out", default="reports/dance", help="output folder (default: %(default)s)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (the first run's kernel compile)")
     _add_offline(p)
     p.set_defaults(func=_cmd_dance)
 
@@ -388,8 +389,9 @@ def _cmd_dance(args) -> int:
     _compile(groups_for(dance=True, dance_paper=args.model == "paper"), args)
     metrics = run_dance(args.clip, args.model, args.variants, args.out,
                         DanceConfig(theta_col=float(np.deg2rad(args.theta_col_deg))), skeleton_map=args.skeleton_map)
+    width = max(map(len, metrics["variants"]), default=0)
     for name, row in metrics["variants"].items():
-        print(f"{name:11s} max penetration {row['max_penetration_m'] * 100:6.2f} cm  frames in collision "
+        print(f"{name:{width}s}  max penetration {row['max_penetration_m'] * 100:6.2f} cm  frames in collision "
               f"{row['frames_in_collision']:5d}  jerk rms {row['jerk_rms_rad_s3']:10.4g} rad/s^3  "
               f"{row['runtime_s']:.1f} s")
     cont = metrics["continuity"]

@@ -427,7 +427,7 @@ def theta_sweep_figure(rows) -> bytes:
         return _empty_figure("theta_col sweep")
     models = sorted(rows["collision_model"].unique())
     fig = _new_figure(figsize=(FIGSIZE[0], 6.0))
-    axes = fig.subplots(2, len(models), sharex=True, squeeze=False)
+    axes = fig.subplots(2, len(models), sharex=True, sharey="row", squeeze=False)
     metrics = (("frames_in_collision", "frames in collision"), ("correction_steps_over_1deg", "correction steps\n> 1 deg/frame"))
     for c, model in enumerate(models):
         g = rows[rows["collision_model"] == model]
@@ -442,15 +442,17 @@ def theta_sweep_figure(rows) -> bytes:
                     continue
                 ax.plot(per_theta.index, per_theta.to_numpy(), marker="o", ms=3, lw=1.2, color=color_for(variant),
                         label=variant)
-            ax.set_ylabel(label, fontsize=8)
+            if c == 0:  # the rows share their y axis
+                ax.set_ylabel(label, fontsize=8)
             ax.grid(alpha=0.3)
             ax.tick_params(labelsize=8)
             if r == 0:
                 ax.set_title(f"{model} collision model", fontsize=9)
             if r == 1:
                 ax.set_xlabel("theta_col [deg]")
-    axes[0, -1].legend(fontsize=7, loc="upper right")
+    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
     fig.suptitle("theta_col sensitivity, arms-torso scope, all clips")
+    fig.tight_layout()
     return _png(fig)
 
 
