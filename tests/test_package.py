@@ -196,7 +196,8 @@ def test_commands_in_a_checkout_leave_the_source_tree_clean(tmp_path):
     assert (tmp_path / "properties" / "properties.csv").is_file()
     saved = sorted((tmp_path / "data-home" / "scabench" / "found").glob("*.toml"))
     assert [p.name for p in saved] == ["naive-spheres__capsule-ellipsoid.toml"]
-    assert (tmp_path / "cache-home" / "scabench" / "hypothesis").is_dir()
+    # hypothesis' own files would go to the user cache; the searches draw nothing from the source code,
+    # so it writes no cache of constants either: the check below covers both
     # a report-like run: the accuracy tables of one family and of the saved counterexample
     family = REPO_ROOT / "cases" / "families" / "capsule-ellipsoid.toml"  # one kernel group to compile
     acc = subprocess.run(scabench_cmd + ["accuracy", "--cases", str(family), *map(str, saved), "--backends", "coal",

@@ -33,7 +33,7 @@ from scabench.backends import get_backend
 from scabench.backends.base import NoSignedDistance, Unsupported
 from scabench.verify.defaults import DEFAULT_CALL_TIMEOUT_S, DEFAULT_TIME_LIMIT_S, WARM_UP_TIMEOUT_S
 from scabench.verify.found import save_found_case
-from scabench.verify.strategies import pairs
+from scabench.verify.strategies import pairs, source_independent_draws
 from scabench.verify.watchdog import (
     QueryError,
     QueryFailure,
@@ -202,7 +202,9 @@ def hunt_pair(backend_name: str, pair: tuple[str, str], budget: int = 200, seed:
                           status="unsupported")
     backend = RemoteBackend(backend_name, call_timeout_s, warm_up_timeout_s) if isolate else local
     try:
-        return _hunt(backend, pair, budget, seed, save, found_dir, time_limit_s, call_timeout_s if isolate else None)
+        with source_independent_draws():
+            return _hunt(backend, pair, budget, seed, save, found_dir, time_limit_s,
+                         call_timeout_s if isolate else None)
     finally:
         if isolate:
             backend.close()

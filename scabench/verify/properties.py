@@ -39,7 +39,7 @@ from scabench.verify.defaults import DEFAULT_BUDGET, DEFAULT_CALL_TIMEOUT_S, PRO
 from scabench.verify.found import save_found_case
 from scabench.verify.overlap import bounding_ball, overlap, support, surface_residual
 from scabench.verify.strategies import pairs as pair_strategy
-from scabench.verify.strategies import rotations
+from scabench.verify.strategies import rotations, source_independent_draws
 from scabench.verify.watchdog import KnownHang, Watchdog, check_call_timeout
 
 __all__ = [
@@ -538,11 +538,12 @@ def check_property(backend_name: str, prop: str, pair: tuple[str, str], budget: 
         if check.status == "checked":
             _steer(check)
 
-    search()
-    row.update(tally.counts)
-    _apply_verdict(row, tally)
-    if save:
-        _save_findings(row, backend, prop, pair, strategy, tally, tol, budget, sub_seed, found_dir)
+    with source_independent_draws():
+        search()
+        row.update(tally.counts)
+        _apply_verdict(row, tally)
+        if save:
+            _save_findings(row, backend, prop, pair, strategy, tally, tol, budget, sub_seed, found_dir)
     return row
 
 

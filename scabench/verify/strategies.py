@@ -7,13 +7,16 @@ both gaps and penetrations occur.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import numpy as np
 from hypothesis import strategies as st
 
 import reference_impl as ri
 from scabench.geometry import quaternion_to_matrix
 
-__all__ = ["rotations", "shapes", "pairs", "SIZE_MIN", "SIZE_MAX"]
+__all__ = ["rotations", "shapes", "pairs", "SIZE_MIN", "SIZE_MAX", "source_independent_draws"]
 
 SIZE_MIN = 0.01
 SIZE_MAX = 0.5
@@ -62,3 +65,30 @@ def pairs(draw, kind_a: str, kind_b: str):
     a = draw(shapes(kind_a))
     b = draw(shapes(kind_b))
     return a, b.translated(draw(_vector(0.6)))
+
+
+@contextmanager
+def source_independent_draws() -> Iterator[None]:
+    """Searches in this block draw nothing from the source code of the modules the process imported.
+
+    hypothesis mixes into its draws, now and then, literal constants it collects from every imported
+    module outside site-packages: the caller's own code, and scabench's when it runs from a checkout
+    (not when it is installed). A seeded search would then visit other examples installed than in a
+    checkout, or after any edit that adds or removes a number anywhere in the code. Here that pool is
+    empty, so a seed gives the same search wherever it runs; hypothesis' own constants (0, extremes,
+    subnormals) are still drawn. Uses hypothesis internals; where they differ this does nothing.
+    """
+    try:
+        from hypothesis.internal.conjecture import providers
+
+        collect, cache, empty = providers._get_local_constants, providers.CONSTANTS_CACHE.cache, providers.Constants()
+    except (ImportError, AttributeError):  # another hypothesis: its draws are its own business
+        yield
+        return
+    providers._get_local_constants = lambda: empty
+    cache.clear()  # the permitted constants per draw kind are cached with the local pool in them
+    try:
+        yield
+    finally:
+        providers._get_local_constants = collect
+        cache.clear()

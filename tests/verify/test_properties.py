@@ -52,9 +52,9 @@ FCL_SEED = 2
 #: FCL's GJK/EPA does not return on concentric equal spheres and similar pairs (the first example
 #: hypothesis draws); the watchdog abandons such a query after this long (seconds).
 FCL_CALL_TIMEOUT_S = 1.0
-#: The same for coal on ellipsoid-ellipsoid (measured: 8.6e-5 m at budget 50, seed 1).
+#: The same for coal on ellipsoid-ellipsoid (measured: 4.1e-4 m at budget 50, seed 4).
 COAL_BUDGET = 50
-COAL_SEED = 1
+COAL_SEED = 4
 #: Asymmetries of up to ~5e-4 m (FCL, ellipsoid-capsule) and ~7e-5 m (coal,
 #: ellipsoid-ellipsoid); the search must find at least this, twice the solver tolerance (1e-5 m).
 PEER_ASYMMETRY_M = 2e-5
