@@ -543,9 +543,7 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
     history : Path, optional
         A performance history (:mod:`scabench.perf.history`) for the performance-history section.
     """
-    from scabench.motion.metrics import CUTOFF_HZ
-    from scabench.perf.timing import PER_CALL_SAMPLE, PERF_REPEATS
-    from scabench.report.claims import DEFAULT_THETA_DEG, claims_summary, dance_claims, paper_distance_claim
+    from scabench.report.claims import dance_claims
     from scabench.report.legend import backend_legend
     from scabench.report.summary import accuracy_table
 
@@ -557,23 +555,44 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
         history_table = make_table(read_history(history))
     figs = _figures(out, accuracy, dance, clips, perf, history_table)
     all_claims = dance_claims(dance)
-    claim_cols = ["claim", "clip", "reading", "collision_model", "theta_col_deg", "measured", "holds",
-                  "holds_for_theta_col_deg"]
-    paper_claims = all_claims[all_claims["scope"] == "arms_torso"][claim_cols] if len(all_claims) else None
-    body_claims = all_claims[all_claims["scope"] == "whole_body"][claim_cols] if len(all_claims) else None
     acc_table = accuracy_table(accuracy)
     names = list(dict.fromkeys(list(accuracy["backend"].astype(str)) if accuracy is not None and len(accuracy) else []))
     legend = backend_legend(names, accuracy)
     dance_t, hunt_t, readings, skipped = _display_tables(manifest, hunt, dance)
-    B = Block
     blocks = _summary_blocks(acc_table, legend, perf, all_claims, accuracy, hunt)
-    blocks += [
-        B("h2", "Backends"),
-        B("p", "Every backend name in the tables. `library`: the library and version the run used; `computes`: what "
-               "its distance is; `signed`: whether penetrating pairs get a negative distance (measured on this run's "
-               "penetrating cases); `tessellation`: the level (`name@level`), its vertex counts and the measured "
-               "Hausdorff error of its shapes; `supports`: the pair types it models (others read \"not supported\")."),
-        B("table", table=legend),
+    blocks += _legend_blocks(legend)
+    blocks += _paper_blocks(all_claims, readings, accuracy)
+    blocks += _accuracy_blocks(acc_table, hunt_t)
+    blocks += _dance_blocks(dance_t, continuity, dance, clips)
+    blocks += _performance_blocks(perf, benchmarks)
+    blocks += _history_blocks(history, history_table)
+    blocks += [Block("h2", "Skipped"), Block("table", table=skipped)]
+    blocks = [b for b in blocks if not (b.kind == "p" and not b.text)]
+    _write_pages(out, manifest, blocks, figs)
+
+
+def _legend_blocks(legend) -> list:
+    return [
+        Block("h2", "Backends"),
+        Block("p", "Every backend name in the tables. `library`: the library and version the run used; `computes`: "
+                   "what its distance is; `signed`: whether penetrating pairs get a negative distance (measured on "
+                   "this run's penetrating cases); `tessellation`: the level (`name@level`), its vertex counts and the "
+                   "measured Hausdorff error of its shapes; `supports`: the pair types it models (others read \"not "
+                   "supported\")."),
+        Block("table", table=legend),
+    ]
+
+
+def _paper_blocks(all_claims, readings, accuracy) -> list:
+    """The paper's claims in its scope, the readings, the whole body, the paper's distance."""
+    from scabench.report.claims import claims_summary, paper_distance_claim
+
+    claim_cols = ["claim", "clip", "reading", "collision_model", "theta_col_deg", "measured", "holds",
+                  "holds_for_theta_col_deg"]
+    paper_claims = all_claims[all_claims["scope"] == "arms_torso"][claim_cols] if len(all_claims) else None
+    body_claims = all_claims[all_claims["scope"] == "whole_body"][claim_cols] if len(all_claims) else None
+    B = Block
+    return [
         B("h2", "The paper's claims, checked"),
         B("p", claims_summary(all_claims) + " Each row is one reading of the paper (the readings and the sentences "
                "they rest on are listed below) at the default theta_col."),
@@ -589,6 +608,12 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
         B("table", table=body_claims),
         B("h2", "The paper's distance"),
         B("table", table=paper_distance_claim(accuracy)),
+    ]
+
+
+def _accuracy_blocks(acc_table, hunt_t) -> list:
+    B = Block
+    return [
         B("h2", "Accuracy against the exact reference"),
         B("p", "One row per backend and pair type over every distance category (the reference itself is the zero "
                "of every error and is left out). `supported_%`: cases the backend models; `answered`: cases with a "
@@ -604,6 +629,16 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
         B("p", "Worst |error| (mm) found by a hypothesis search per backend and pair type; minimal counterexamples "
                "are in `found/`."),
         B("table", table=hunt_t, formats={c: fmt_mm for c in ("worst_abs_error_mm", "minimal_abs_error_mm")}),
+    ]
+
+
+def _dance_blocks(dance_t, continuity, dance, clips) -> list:
+    """The dance metrics and figures, and the retargeting's continuity."""
+    from scabench.motion.metrics import CUTOFF_HZ
+    from scabench.report.claims import DEFAULT_THETA_DEG
+
+    B = Block
+    return [
         B("h2", "Dance case study"),
         B("p", "Metrics measured with the exact model after each variant's correction, at "
                f"theta_col = {DEFAULT_THETA_DEG:g} deg (every theta_col of the sweep is in `dance_metrics.csv`), per "
@@ -624,6 +659,16 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
                "slower (a jump the retargeting made; none is averaged into the metrics above without being listed "
                "here)." if clips else ""),
         B("table", table=_continuity_table(continuity, dance)),
+    ]
+
+
+def _performance_blocks(perf, benchmarks) -> list:
+    """The same-run timing table and figure, and the benchmark targets."""
+    from scabench.perf.timing import PER_CALL_SAMPLE, PERF_REPEATS
+
+    B = Block
+    title, targets, note = _performance_targets(benchmarks)
+    return [
         B("h2", "Performance (same run)"),
         B("p", "Time per pair in ns, measured in one process, best of "
                f"{PERF_REPEATS} runs each, on random pairs of the accuracy suite's sizes: the exact batch kernels "
@@ -634,14 +679,8 @@ def render_report(out: Path, manifest: dict, accuracy, summary, hunt, dance, per
                "no model of the pair, is not installed or is not among the run's backends."),
         B("table", table=perf),
         B("figure", figure="performance"),
+        B("h2", title), B("p", note), B("table", table=targets),
     ]
-    title, targets, note = _performance_targets(benchmarks)
-    blocks += [B("h2", title), B("p", note), B("table", table=targets)]
-    blocks += _history_blocks(history, history_table)
-    blocks += [B("h2", "Skipped"), B("table", table=skipped)]
-    blocks = [b for b in blocks if not (b.kind == "p" and not b.text)]
-
-    _write_pages(out, manifest, blocks, figs)
 
 
 def _write_pages(out: Path, manifest: dict, blocks: list, figs: dict) -> None:
