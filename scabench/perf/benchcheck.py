@@ -28,8 +28,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from scabench.atomic import atomic_write_bytes, atomic_write_json
+from scabench.runs.machine import describe_machine
 
-__all__ = ["Row", "load_results", "compare", "merge_best", "median_of_runs", "format_table", "failed", "main",
+__all__ = ["Row", "load_results", "compare", "merge_best", "median_of_runs", "larger_ratios", "format_table", "failed", "main",
            "targets_table",
            "TARGETS",
            "DEFAULT_BASELINE", "TOLERANCE", "NOISE_FLOOR_NS", "QUICK_ENV"]
@@ -285,13 +286,33 @@ def _read_baseline(path: Path, section: str) -> dict[str, dict]:
     return data.get(section, {})
 
 
-def _write_baseline(path: Path, section: str, results: dict[str, dict]) -> None:
+def _write_baseline(path: Path, section: str, results: dict[str, dict], cpu: str,
+                    keep_larger: bool = False) -> None:
     data = json.loads(path.read_text()) if path.exists() else {}
-    data["about"] = ("Ratios kernel time / coal per-call time (best rounds, same run) per benchmark; "
-                     "written by `make bench-baseline`, checked by `make bench-check` (see scabench/perf/benchcheck.py).")
-    data[section] = {name: {k: e[k] for k in ("ratio", "ns_per_pair", "coal_ns")}
-                     for name, e in sorted(results.items()) if e["ratio"] is not None}
+    data["about"] = ("Ratios kernel time / coal per-call time (best rounds, same run) per benchmark, with the CPU "
+                     "they were measured on; written by `make bench-baseline`, checked by `make bench-check` (see "
+                     "scabench/perf/benchcheck.py).")
+    new = {name: {**{k: e[k] for k in ("ratio", "ns_per_pair", "coal_ns")}, "cpu": cpu}
+           for name, e in sorted(results.items()) if e["ratio"] is not None}
+    if keep_larger:
+        new = larger_ratios(data.get(section, {}), new)
+    data[section] = new
     atomic_write_json(path, data)
+
+
+def larger_ratios(old: dict[str, dict], new: dict[str, dict]) -> dict[str, dict]:
+    """Per benchmark, the baseline entry with the larger ratio of two (and every entry either has).
+
+    The ratio of a kernel to coal moves between CPUs (their instruction mixes differ), so a baseline
+    that the checks must pass on more than one kind of machine keeps, for each benchmark, the larger
+    of the ratios measured on them; the entry names its CPU.
+    """
+    out = dict(old)
+    for name, entry in new.items():
+        before = _finite((old.get(name) or {}).get("ratio"))
+        if before is None or entry["ratio"] > before:
+            out[name] = entry
+    return dict(sorted(out.items()))
 
 
 def median_of_runs(runs: list[dict[str, dict]]) -> dict[str, dict]:
@@ -335,6 +356,9 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--retries", type=int, default=2, help="re-runs of a failing benchmark (default 2)")
         if name == "baseline":
             p.add_argument("--runs", type=int, default=3, help="runs whose median ratio is the baseline (default 3)")
+            p.add_argument("--keep-larger", action="store_true",
+                           help="keep, per benchmark, the larger of the committed ratio and this machine's (a baseline "
+                                "the checks pass on each CPU they run on)")
     args = parser.parse_args(argv)
     section = "quick" if args.quick else "full"
 
@@ -352,7 +376,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.json is not None:
                 atomic_write_bytes(args.json, (tmp / "run.json").read_bytes())
         if args.command == "baseline":
-            _write_baseline(args.baseline, section, results)
+            _write_baseline(args.baseline, section, results, describe_machine()["cpu"], keep_larger=args.keep_larger)
             print(format_table(compare(results, {}, args.tolerance), args.tolerance))
             print(f"benchcheck: wrote the '{section}' section of {args.baseline}")
             return 0

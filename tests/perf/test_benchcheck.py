@@ -90,11 +90,24 @@ def test_load_results_reads_best_round_and_ratio(tmp_path):
 
 def test_baseline_round_trip_keeps_only_ratios_with_a_peer(tmp_path):
     path = tmp_path / "baseline.json"
-    benchcheck._write_baseline(path, "quick", {"a": entry(0.1), "b": entry(None)})
-    benchcheck._write_baseline(path, "full", {"a": entry(0.2)})
-    assert benchcheck._read_baseline(path, "quick") == {"a": {"ratio": 0.1, "ns_per_pair": 10_000.0, "coal_ns": 1e6}}
+    benchcheck._write_baseline(path, "quick", {"a": entry(0.1), "b": entry(None)}, "cpu A")
+    benchcheck._write_baseline(path, "full", {"a": entry(0.2)}, "cpu A")
+    assert benchcheck._read_baseline(path, "quick") == {"a": {"ratio": 0.1, "ns_per_pair": 10_000.0, "coal_ns": 1e6,
+                                                              "cpu": "cpu A"}}
     assert benchcheck._read_baseline(path, "full")["a"]["ratio"] == 0.2
     assert benchcheck._read_baseline(tmp_path / "none.json", "full") == {}
+
+
+def test_a_baseline_for_two_cpus_keeps_the_larger_ratio_of_each_benchmark(tmp_path):
+    path = tmp_path / "baseline.json"
+    benchcheck._write_baseline(path, "quick", {"a": entry(0.1), "b": entry(0.5), "c": entry(0.3)}, "cpu A")
+    benchcheck._write_baseline(path, "quick", {"a": entry(0.2), "b": entry(0.4), "d": entry(0.7)}, "cpu B",
+                               keep_larger=True)
+    merged = benchcheck._read_baseline(path, "quick")
+    assert {k: (e["ratio"], e["cpu"]) for k, e in merged.items()} == {
+        "a": (0.2, "cpu B"), "b": (0.5, "cpu A"), "c": (0.3, "cpu A"), "d": (0.7, "cpu B")}
+    benchcheck._write_baseline(path, "quick", {"a": entry(0.05)}, "cpu B")  # a plain refresh replaces the section
+    assert list(benchcheck._read_baseline(path, "quick")) == ["a"]
 
 
 def test_compare_command_exit_codes(tmp_path, capsys):
