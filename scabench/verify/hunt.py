@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 from hypothesis import HealthCheck, Phase, find, given, settings, target
 from hypothesis import seed as hypothesis_seed
-from hypothesis.errors import NoSuchExample
+from hypothesis.errors import Flaky, NoSuchExample
 
 import reference_impl as ri
 from scabench.backends import get_backend
@@ -124,6 +124,8 @@ class _Queries:
         self.failures: list[QueryFailure] = []
         self.errors: list[QueryError] = []
         self.time_limited = False
+        #: The shrink saw one pair's error above and then below the threshold (the answers vary).
+        self.unrepeatable = False
 
     def error(self, a, b) -> tuple[float, float, float]:
         """``error_of`` the pair; raises :class:`_OutOfTime` once the deadline or the failure cap is reached."""
@@ -276,6 +278,9 @@ def _hunt(backend, pair, budget, seed, save, found_dir, time_limit_s, call_timeo
             saved = saved or str(path)
     if queries.time_limited:
         notes.append(f"stopped by the time limit of {time_limit_s:g} s")
+    if queries.unrepeatable:
+        notes.append("answers not repeatable: a pair asked again while shrinking gave another error, so the worst "
+                     "pair seen is reported unshrunk")
     return HuntResult(backend.name, backend.version, pair, count[0], worst["err"], worst["ref"], worst["dist"],
                       minimal, saved, a, b, status=_status(failures, queries.errors), timeouts=len(failures),
                       time_limited=queries.time_limited, elapsed_s=time.monotonic() - started,
@@ -304,6 +309,9 @@ def _shrink(queries: _Queries, strategy, worst: dict, budget: int, seed: int):
                                           suppress_health_check=list(HealthCheck)),
                         random=random.Random(seed))
         except (NoSuchExample, _OutOfTime):
+            a, b = worst["a"], worst["b"]
+        except Flaky:  # the backend answered the same pair differently when asked again
+            queries.unrepeatable = True
             a, b = worst["a"], worst["b"]
     else:
         queries.time_limited = True

@@ -141,3 +141,37 @@ def test_a_hunt_stops_at_its_time_limit(tmp_path):
 def test_bad_arguments_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         hunt_pair("reference", ("sphere", "sphere"), **{"budget": 5, **kwargs})
+
+
+# -- a backend whose answers are not repeatable -------------------------------------------------------
+
+
+class Unrepeatable:
+    """The reference, off by 1 cm the first time it is asked a pair, exact when asked it again."""
+
+    version = "test"
+    name = "unrepeatable"
+
+    def __init__(self):
+        self.seen = set()
+
+    def supports(self, kind_a, kind_b):
+        return True
+
+    def distance(self, A, B):
+        key = (repr(A), repr(B))
+        res = ri.signed_distance(A, B)
+        offset = 0.0 if key in self.seen else 1e-2
+        self.seen.add(key)
+        return ri.DistanceResult(res.distance + offset, res.point_a, res.point_b, res.normal)
+
+
+def make_unrepeatable():
+    return Unrepeatable()
+
+
+def test_a_backend_that_answers_a_pair_differently_is_reported_not_a_crash():
+    result = hunt_pair(f"{HERE}:make_unrepeatable", ("sphere", "sphere"), budget=20, seed=0, save=False,
+                       isolate=False)
+    assert result.status == "ok" and "not repeatable" in result.note
+    assert result.worst_error == pytest.approx(1e-2, rel=1e-6)
