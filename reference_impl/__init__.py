@@ -9,8 +9,8 @@ from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
 from . import paper
-from .compile import compile_part
 from ._kernels import cache_dir as kernel_cache_dir
+from .compile import compile_part
 from .distance import (
     empty_result,
     pack,
