@@ -408,6 +408,19 @@ def _accuracy_display(table: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _default_levels(table: pd.DataFrame) -> pd.DataFrame:
+    """The rows of the accuracy table less the other levels of a tessellation whose medium level is there."""
+    if table is None or not len(table):
+        return table
+    names = set(table["backend"].astype(str))
+
+    def shown(name: str) -> bool:
+        base, _, level = name.partition("@")
+        return not level or level == "medium" or f"{base}@medium" not in names
+
+    return table[[shown(str(b)) for b in table["backend"]]]
+
+
 def _matrix_display(table: pd.DataFrame) -> pd.DataFrame:
     """Backend x pair type: worst error (mm), with the sign errors where there are any."""
     from scabench.report.summary import peer_matrix, short_pair
@@ -480,9 +493,10 @@ def _summary_blocks(acc_table, legend, perf, all_claims, accuracy, hunt) -> list
                              "number of answers whose sign differs from the reference's where there are any; n/s: "
                              "the backend has no model of the pair. Pair types: " + ", ".join(
                                  f"{v} {k.replace('_', ' ')}" for k, v in PAIR_ABBREVIATIONS.items())
-                        + ". Names: [Backends](#backends); the full table: [Accuracy](#accuracy-against-the-exact-"
-                          "reference)."))
-    blocks.append(Block("table", table=_matrix_display(acc_table)))
+                        + ". Tessellations at their default level (medium) where the run has it; every level: "
+                          "[Accuracy](#accuracy-against-the-exact-reference) and its error-against-resolution figure. "
+                          "Names: [Backends](#backends)."))
+    blocks.append(Block("table", table=_matrix_display(_default_levels(acc_table))))
     dist = paper_distance_claim(accuracy)
     if len(dist):
         blocks.append(Block("p", f"The paper's elliptical-capsule distance (arm vs torso, separated pairs): "

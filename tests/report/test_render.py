@@ -3,7 +3,7 @@
 import pandas as pd
 
 from scabench.report.claims import dance_claims, theta_range
-from scabench.report.render import markdown_table
+from scabench.report.render import _default_levels, markdown_table
 
 
 def test_markdown_cells_are_escaped():
@@ -47,3 +47,9 @@ def test_fmt_mm():
 
     assert fmt_mm(0.0) == "0" and fmt_mm(1e-12) == "<= 1e-09" and fmt_mm(0.0821) == "0.0821"
     assert fmt_mm(float("nan")) == "" and fmt_mm("not supported") == "not supported"
+
+
+def test_the_summary_matrix_shows_a_tessellation_at_its_default_level_only():
+    table = pd.DataFrame({"backend": ["coal", "coal-hull@coarse", "coal-hull@medium", "coal-hull@fine",
+                                      "fcl-mesh@fine", "mine:make"], "pair": ["capsule-capsule"] * 6})
+    assert list(_default_levels(table)["backend"]) == ["coal", "coal-hull@medium", "fcl-mesh@fine", "mine:make"]
