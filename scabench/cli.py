@@ -82,8 +82,8 @@ def _add_accuracy(sub):
     p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=None, help="override the families' generator seeds")
     p.add_argument("--per-category", type=_NON_NEGATIVE_INT, default=None, help="generated pairs per distance category")
     p.add_argument("--quick", action="store_true", help="3 pairs per category and, of the default backends, the "
-                   "medium tessellation only (a few minutes on 2 cores; the first run also compiles the kernels, "
-                   "shown as a progress step)")
+                   "medium tessellation only (measured on 2 cores: 15-20 s once the kernels are compiled; a first "
+                   "run compiles them first, shown as a progress step, about 1.5 min)")
     _add_call_limits(p)
     _add_execution(p)
     p.set_defaults(func=_cmd_accuracy)
@@ -414,7 +414,8 @@ def _add_run(sub):
     )
     p.add_argument("--out", default="reports", help="parent folder of the report (default: %(default)s)")
     p.add_argument("--name", default="latest", help="report name (default: %(default)s)")
-    p.add_argument("--quick", action="store_true", help="a small smoke-test version of the suite")
+    p.add_argument("--quick", action="store_true", help="a small smoke-test version of the suite (measured on 2 "
+                   "cores: about 16 s once the kernels are compiled, about 95 s for a first run that compiles them)")
     p.add_argument("--seed", type=_NON_NEGATIVE_INT, default=0, help="seed of the hunter and the performance batches")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run of the same name")
     p.add_argument("--force", action="store_true", help="replace an existing report of the same name")
