@@ -115,7 +115,9 @@ def _cmd_accuracy(args) -> int:
                          "(reinstall scabench) and --cases names none")
     backends = list(args.backends or ACCURACY_PEERS)
     if args.quick and not args.backends:  # backends named on the command line are kept
-        backends = [b for b in backends if "@" not in b or b.endswith("@medium")]
+        from scabench.backends import at_default_level
+
+        backends = at_default_level(backends)
     per_category = args.per_category if args.per_category is not None else (3 if args.quick else None)
     backends = ["reference"] + [b for b in backends if b != "reference"]
     if not args.backends:  # a default peer whose library is not installed is skipped and listed

@@ -25,11 +25,13 @@ from scabench.backends.registry import (
     BackendStatus,
     BackendUnavailable,
     UserBackend,
+    at_default_level,
     available_backends,
     get_backend,
 )
 
 __all__ = [
+    "at_default_level",
     "Backend",
     "BackendBase",
     "BackendStatus",

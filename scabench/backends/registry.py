@@ -31,6 +31,7 @@ __all__ = [
     "BUILTIN_BACKENDS",
     "TESSELLATED_BACKENDS",
     "UserBackend",
+    "at_default_level",
     "available_backends",
     "get_backend",
 ]
@@ -125,6 +126,29 @@ def _split(name: str) -> tuple[str, str | None]:
         raise ValueError(f"name: expected a backend name, got {name!r}")
     base, sep, level = name.partition("@")
     return base, (level if sep else None)
+
+
+def at_default_level(names) -> list[str]:
+    """The names less the other levels of each tessellated backend whose default level is among them.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Backend names as tables spell them (``coal-hull@fine``, ``fcl``, ``module:factory``).
+
+    Returns
+    -------
+    list of str
+        In the given order; a level kept where its backend's default level is not there.
+    """
+    names = [str(n) for n in names]
+    present = set(names)
+
+    def shown(name: str) -> bool:
+        base, _, level = name.partition("@")
+        return not level or level == DEFAULT_LEVEL or f"{base}@{DEFAULT_LEVEL}" not in present
+
+    return [n for n in names if shown(n)]
 
 
 def available_backends(levels: bool = False) -> dict[str, BackendStatus]:

@@ -409,16 +409,12 @@ def _accuracy_display(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def _default_levels(table: pd.DataFrame) -> pd.DataFrame:
-    """The rows of the accuracy table less the other levels of a tessellation whose medium level is there."""
+    """The rows of the accuracy table less the other levels of a tessellation whose default level is there."""
+    from scabench.backends import at_default_level
+
     if table is None or not len(table):
         return table
-    names = set(table["backend"].astype(str))
-
-    def shown(name: str) -> bool:
-        base, _, level = name.partition("@")
-        return not level or level == "medium" or f"{base}@medium" not in names
-
-    return table[[shown(str(b)) for b in table["backend"]]]
+    return table[table["backend"].astype(str).isin(at_default_level(table["backend"].unique()))]
 
 
 def _matrix_display(table: pd.DataFrame) -> pd.DataFrame:
@@ -463,6 +459,7 @@ def _claims_display(claims: pd.DataFrame) -> pd.DataFrame:
 
 
 def _summary_blocks(acc_table, legend, perf, all_claims, accuracy, hunt) -> list[Block]:
+    from scabench.backends.tessellation import DEFAULT_LEVEL
     from scabench.report.claims import DEFAULT_THETA_DEG, paper_distance_claim
     from scabench.report.summary import (
         PAIR_ABBREVIATIONS,
@@ -493,7 +490,7 @@ def _summary_blocks(acc_table, legend, perf, all_claims, accuracy, hunt) -> list
                              "number of answers whose sign differs from the reference's where there are any; n/s: "
                              "the backend has no model of the pair. Pair types: " + ", ".join(
                                  f"{v} {k.replace('_', ' ')}" for k, v in PAIR_ABBREVIATIONS.items())
-                        + ". Tessellations at their default level (medium) where the run has it; every level: "
+                        + f". Tessellations at their default level ({DEFAULT_LEVEL}) where the run has it; every level: "
                           "[Accuracy](#accuracy-against-the-exact-reference) and its error-against-resolution figure. "
                           "Names: [Backends](#backends)."))
     blocks.append(Block("table", table=_matrix_display(_default_levels(acc_table))))
