@@ -32,8 +32,9 @@ def compile_part(name: str) -> None:
     """
     if name not in PARTS:
         raise ValueError(f"unknown kernel part {name!r}; known: {', '.join(PARTS)}")
-    # The argument types the batch kernel calls it with (C-contiguous float64 rows), on a separated pair.
+    # The argument types the batch kernel calls it with (C-contiguous float64 rows, a boolean), on a
+    # separated pair.
     out = np.zeros((3, 3))
     two_ellipsoid_pair(np.zeros(3), 0.0, np.eye(3), np.full(3, 0.1), np.zeros(3),
                        np.array([1.0, 0.0, 0.0]), 0.0, np.eye(3), np.full(3, 0.1), np.zeros(3),
-                       out[0], out[1], out[2])
+                       out[0], out[1], out[2], np.bool_(False))

@@ -273,10 +273,12 @@ def test_penetrating_path_agrees_with_the_search(kinds):
 
 @pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
 def test_paths_by_category(kinds):
-    """Far and near pairs take the separated path; overlapping rows never do (the separated
-    certificate needs ``H(u) < 0``); every row is answered by exactly one path."""
+    """Far and near pairs never fall back (the separated path certifies them, or the penetrating one
+    first when the centre line does not prove them apart); overlapping rows never take the separated
+    path (its certificate needs ``H(u) < 0``); every row is answered by exactly one path."""
     counts = fallback_counts(kinds)
     for category, row in counts.items():
         assert sum(row.values()) == 2 * DEFAULT_N, (category, row)
-    assert counts["far"]["separated"] == counts["near"]["separated"] == 2 * DEFAULT_N, counts
+    assert counts["far"]["exhaustive"] == counts["near"]["exhaustive"] == 0, counts
+    assert counts["far"]["separated"] > 0 and counts["near"]["separated"] > 0, counts
     assert counts["shallow"]["separated"] == counts["deep"]["separated"] == 0, counts

@@ -16,7 +16,7 @@ from numba import njit, prange
 from ..tolerance import tol
 from .one_ellipsoid import ec_round_pair
 from .segments import capsule_pair
-from .support import CERTIFICATE_TOL, minimize_two_ellipsoids
+from .support import CERTIFICATE_TOL, minimize_two_ellipsoids, search_two_ellipsoids
 from .two_ellipsoid import WORK_ROWS, separated_row
 from .vec import clamp, dot3, norm3
 
@@ -74,7 +74,7 @@ def _solve_face(rho, v, nv, t):
 
 
 @njit(cache=True)
-def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal):
+def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal, fast):
     """Exact signed distance of two packed primitives that both have an ellipsoid part
     (:func:`support.minimize_two_ellipsoids`).
 
@@ -90,6 +90,9 @@ def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal):
         The same for B.
     pa, pb, normal : array, shape (3,)
         Output witness points and normal.
+    fast : bool
+        Try the certified fast paths first; else straight to the exhaustive search (for a caller whose
+        fast paths have already refused the pair).
 
     Returns
     -------
@@ -114,7 +117,10 @@ def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal):
     R2[1] = RB
     D2[0] = DA
     D2[1] = DB
-    h = minimize_two_ellipsoids(c, r, R2, D2, S, k, u)
+    if fast:
+        h = minimize_two_ellipsoids(c, r, R2, D2, S, k, u)
+    else:
+        h = search_two_ellipsoids(c, r, R2, D2, S, k, u)
     # Support points with the segment terms left out where u is perpendicular to the segment.
     neg = -u
     for i in range(3):
@@ -195,11 +201,11 @@ def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i
         sg = 1.0 if eA[i] else -1.0
         ea = eA[i]
     else:
-        # Two ellipsoids: the certified fast path for separated pairs, else the exhaustive search.
+        # Two ellipsoids: the certified fast paths, else the exhaustive search.
         if not separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, CERTIFICATE_TOL, dist, pa, pb, normal,
                              work):
             dist[i] = two_ellipsoid_pair(cA[i], rA[i], RA[i], DA[i], sA[i], cB[i], rB[i], RB[i], DB[i], sB[i],
-                                         pa[i], pb[i], normal[i])
+                                         pa[i], pb[i], normal[i], np.bool_(False))
         return
     dist[i] = d
     normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
@@ -304,7 +310,7 @@ def pairs_indexed(V, ia, ib, out):
             nr = out[k, 1:4]
             out[k, 0] = two_ellipsoid_pair(
                 V[i, 0:3], V[i, 3], V[i, 5:14].reshape((3, 3)), V[i, 14:17], V[i, 17:20],
-                V[j, 0:3], V[j, 3], V[j, 5:14].reshape((3, 3)), V[j, 14:17], V[j, 17:20], pa, pb, nr)
+                V[j, 0:3], V[j, 3], V[j, 5:14].reshape((3, 3)), V[j, 14:17], V[j, 17:20], pa, pb, nr, np.bool_(True))
             continue
         out[k, 0] = d
         out[k, 1], out[k, 2], out[k, 3] = nx, ny, nz

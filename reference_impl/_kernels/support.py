@@ -21,7 +21,7 @@ from numba import njit
 from ..tolerance import tol
 from .branch_bound import branch_and_bound
 from .h_value import support_value
-from .two_ellipsoid import penetrating_solve, separated_solve
+from .two_ellipsoid import certified_solve
 from .vec import cross3, dot3, norm3
 
 #: Tolerance of the two-ellipsoid global certificate, relative to the size of the pair.
@@ -289,7 +289,7 @@ def _circle_newton(theta, lo, hi, e1, e2, c, r, L, ne, S, k, j):
 @njit(cache=True)
 def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
     """Minimum of ``H`` over unit directions for ``ne = 2``: the certified fast paths of
-    :mod:`two_ellipsoid` (separated, then penetrating), else :func:`search_two_ellipsoids`.
+    :mod:`two_ellipsoid` (:func:`two_ellipsoid.certified_solve`), else :func:`search_two_ellipsoids`.
 
     Parameters
     ----------
@@ -307,11 +307,8 @@ def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
     """
     L, scale = _two_ellipsoid_data(c, r, R, D, S, k)
     work = np.empty((12, 3))
-    ok, h, _gap = separated_solve(c, r, L, S, k, CERTIFICATE_TOL * scale, ubest, work)
-    if ok:
-        return h
-    ok, h = penetrating_solve(c, r, L, S, k, CERTIFICATE_TOL * scale, ubest, work)
-    if ok:
+    path, h = certified_solve(c, r, L, S, k, CERTIFICATE_TOL * scale, ubest, work)
+    if path != 0:
         return h
     return _search(c, r, R, L, S, k, scale, ubest)
 

@@ -6,7 +6,8 @@ Separated pairs (:func:`separated_solve`): a convex problem, certified by the du
 ``|x| + H(u)`` of the point ``x`` of the Minkowski difference at the final direction. Penetrating
 and touching pairs (:func:`penetrating_solve`): the walk from the best of a few starts, certified
 by :func:`inner_bound`, the exact global minimum of an inner one-ellipsoid body that touches ``M``
-at the final direction. Both also ask the witness residual ``|x - H(u) u|`` to be within the
+at the final direction (a schedule of such bodies, twisted about the touching direction).
+:func:`certified_solve` picks the order from the centre line. Both also ask the witness residual ``|x - H(u) u|`` to be within the
 tolerance. Rows that do not certify are left to the exhaustive search (:mod:`support`); the
 derivations are in ``docs/kernels.md``. All code is scalar apart from the callers' work arrays.
 """
@@ -482,8 +483,7 @@ WORK_ROWS = 22
 
 @njit(cache=True, error_model="numpy")
 def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, normal, work):
-    """Row ``i`` of a packed two-ellipsoid batch through :func:`separated_solve`, else
-    :func:`penetrating_solve`; returns whether it certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and
+    """Row ``i`` of a packed two-ellipsoid batch through :func:`certified_solve`; returns whether it certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and
     ``normal[i]`` are written, else nothing).
 
     ``work`` has shape (``WORK_ROWS``, 3). The witness points are the bodies' support points in
@@ -495,11 +495,9 @@ def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, 
     u = work[9]
     inner = work[10:22]
     r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
-    ok, h, _gap = separated_solve(c, r, L, S, k, tol * scale, u, inner)
-    if not ok:
-        ok, h = penetrating_solve(c, r, L, S, k, tol * scale, u, inner)
-        if not ok:
-            return False
+    path, h = certified_solve(c, r, L, S, k, tol * scale, u, inner)
+    if path == 0:
+        return False
     u0, u1, u2 = u[0], u[1], u[2]
     xa0, xa1, xa2 = _ellipsoid_point(L, 0, u0, u1, u2)
     xb0, xb1, xb2 = _ellipsoid_point(L, 1, u0, u1, u2)
@@ -558,6 +556,12 @@ def separated_rows(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, tol, certified, gap, 
 # Penetrating (and touching) pairs: a local minimum certified by an inner one-ellipsoid body.
 # --------------------------------------------------------------------------------------------
 
+#: Twists of the inner body about ``b`` tried (evenly spaced over a turn): the bound is exact to second
+#: order only for some of them, and which depends on the pair.
+TWISTS = 4
+#: Golden-section steps refining the best twist of the grid, and the ratio.
+TWIST_REFINE = 8
+GOLDEN = 0.6180339887498949
 #: Local solves (from the best start, then from the minimiser of a failed bound) before giving up.
 MAX_DEEP_TRIES = 3
 #: Sweeps of the cyclic Jacobi eigen-solver of a 3 x 3 matrix (it converges quadratically: 5-6 do).
@@ -595,15 +599,56 @@ def _jacobi3(A, V):
                 V[m, p], V[m, q] = cs * vmp - sn * vmq, sn * vmp + cs * vmq
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _base_map(a0, a1, a2, b0, b1, b2, reflect, Q):
+    """An orthogonal ``Q`` (3, 3) with ``Q a = b``, written to ``Q``: the Householder reflection of ``a - b``
+    (``reflect``), else the rotation about ``a x b`` (through ``pi`` about an axis perpendicular to ``b``
+    composed with the reflection when ``a`` and ``b`` are nearly opposite)."""
+    cth = a0 * b0 + a1 * b1 + a2 * b2
+    if not reflect and cth > -0.5:
+        # Q = I + [v]_x + [v]_x^2 / (1 + a.b), v = a x b
+        v0, v1, v2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        f = 1.0 / (1.0 + cth)
+        vv = v0 * v0 + v1 * v1 + v2 * v2
+        Q[0, 0] = 1.0 + (v0 * v0 - vv) * f
+        Q[1, 1] = 1.0 + (v1 * v1 - vv) * f
+        Q[2, 2] = 1.0 + (v2 * v2 - vv) * f
+        Q[0, 1], Q[1, 0] = -v2 + v0 * v1 * f, v2 + v0 * v1 * f
+        Q[0, 2], Q[2, 0] = v1 + v0 * v2 * f, -v1 + v0 * v2 * f
+        Q[1, 2], Q[2, 1] = -v0 + v1 * v2 * f, v0 + v1 * v2 * f
+        return
+    # Q = I - 2 w w^T / |w|^2, w = a - b (the identity when a = b)
+    w0, w1, w2 = a0 - b0, a1 - b1, a2 - b2
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    inv = 2.0 / ww if ww > 0.0 else 0.0
+    for m in range(3):
+        wm = w0 if m == 0 else (w1 if m == 1 else w2)
+        Q[m, 0] = (1.0 if m == 0 else 0.0) - inv * wm * w0
+        Q[m, 1] = (1.0 if m == 1 else 0.0) - inv * wm * w1
+        Q[m, 2] = (1.0 if m == 2 else 0.0) - inv * wm * w2
+    if reflect == (ww > 0.0):
+        return
+    # the other parity: compose with the reflection in the plane perpendicular to p, p perpendicular to b
+    p0, p1, p2 = perpendicular_unit(b0, b1, b2)
+    for n in range(3):
+        pq = 2.0 * (p0 * Q[0, n] + p1 * Q[1, n] + p2 * Q[2, n])
+        Q[0, n] -= pq * p0
+        Q[1, n] -= pq * p1
+        Q[2, n] -= pq * p2
+
+
 @njit(cache=True, error_model="numpy")
-def inner_bound(c, r, L, S, k, u0, u1, u2, rotate, work):
+def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work):
     """A lower bound of ``min H`` that is tight at the direction ``u``, and the direction of its minimum.
 
     For any orthogonal ``Q`` and unit ``b``, ``|L_0^T v| + |L_1^T v| + |s . v| >= |(L_0 + L_1 Q^T + s b^T)^T v|``
-    (the triangle inequality), so ``H >= G = c.v + r + |L_G^T v| + |s_keep . v|``, the support function of
-    one ellipsoid and one segment: its global minimum is exact (:mod:`one_ellipsoid`). ``Q`` and ``b`` make every folded term point the same way at ``u``, so ``G(u) = H(u)``; the
-    segment nearest its kink circle at ``u`` is kept out of the fold (a kink folded in loses the bound
-    at first order).
+    (the triangle inequality), and ``|s . v| >= xi s . v`` for ``|xi| <= 1``, so ``H >= G = c'.v + r +
+    |L_G^T v| + |s_keep . v|``, the support function of one ellipsoid and one segment: its global minimum is
+    exact (:mod:`one_ellipsoid`). ``Q`` maps ``a = L_1^T u / |L_1^T u|`` to ``b = L_0^T u / |L_0^T u|`` and
+    each folded segment enters as ``sign(s_j . u) s_j b^T``, so every folded term points the same way at
+    ``u`` and ``G(u) = H(u)``. A segment on its kink circle at ``u`` is not folded (that loses the bound at
+    first order) but replaced by its linear minorant with the walk's multiplier, which keeps ``u``
+    stationary for ``G``.
 
     Parameters
     ----------
@@ -611,9 +656,16 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, rotate, work):
         As in :func:`separated_solve`.
     u0, u1, u2 : float
         The unit direction the bound is tight at.
-    rotate : bool
-        ``Q`` the rotation about ``a x b`` taking ``a = L_1^T u / |L_1^T u|`` to ``b = L_0^T u / |L_0^T u|``;
-        else the reflection (two inner bodies: where one is too thin the other often is not).
+    twist : float
+        ``Q = R_b(twist) Q_0``, a rotation about ``b`` after the base map ``Q_0`` (rad). The bound is valid
+        for every ``Q``; which one is tight to second order depends on the pair, so the caller tries several.
+    reflect : bool
+        ``Q_0`` the Householder reflection taking ``a`` to ``b``; else the rotation about ``a x b`` (two
+        families of inner bodies: where one is too thin the other often is not).
+    keep : int
+        The segment kept exact (``-1``: none).
+    xi0, xi1 : float
+        The multipliers of segments 0 and 1 on their kink circles at ``u`` (``nan``: off its circle).
     work : array, shape (9, 3)
 
     Returns
@@ -626,7 +678,6 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, rotate, work):
     LG = work[0:3]
     V = work[3:6]
     A = work[6:9]
-    # b = y_0 / |y_0|, a = y_1 / |y_1| (y_e = L_e^T u); Q: the Householder reflection taking a to b.
     y0, y1, y2 = 0.0, 0.0, 0.0
     z0, z1, z2 = 0.0, 0.0, 0.0
     for m in range(3):
@@ -640,55 +691,25 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, rotate, work):
             y2, z2 = ym, zm
     b0, b1, b2 = _unit(y0, y1, y2)
     a0, a1, a2 = _unit(z0, z1, z2)
-    cth = a0 * b0 + a1 * b1 + a2 * b2
-    if rotate and cth > -0.5:
-        # Q: the rotation taking a to b about a x b, Q = I + [v]_x + [v]_x^2 / (1 + a.b)
-        v0, v1, v2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-        f = 1.0 / (1.0 + cth)
+    _base_map(a0, a1, a2, b0, b1, b2, reflect, A)
+    # Q = R_b(twist) Q_0 = cos Q_0 + sin [b]_x Q_0 + (1 - cos) b (b^T Q_0), into V
+    ct, st = np.cos(twist), np.sin(twist)
+    for n in range(3):
+        q0, q1, q2 = A[0, n], A[1, n], A[2, n]
+        bq = (1.0 - ct) * (b0 * q0 + b1 * q1 + b2 * q2)
+        V[0, n] = ct * q0 + st * (b1 * q2 - b2 * q1) + bq * b0
+        V[1, n] = ct * q1 + st * (b2 * q0 - b0 * q2) + bq * b1
+        V[2, n] = ct * q2 + st * (b0 * q1 - b1 * q0) + bq * b2
+    for i in range(3):
         for m in range(3):
-            for n in range(3):
-                K = 0.0
-                if m == 0 and n == 1:
-                    K = -v2
-                elif m == 0 and n == 2:
-                    K = v1
-                elif m == 1 and n == 0:
-                    K = v2
-                elif m == 1 and n == 2:
-                    K = -v0
-                elif m == 2 and n == 0:
-                    K = -v1
-                elif m == 2 and n == 1:
-                    K = v0
-                vm = v0 if m == 0 else (v1 if m == 1 else v2)
-                vn = v0 if n == 0 else (v1 if n == 1 else v2)
-                # [v]_x^2 = v v^T - |v|^2 I
-                K2 = vm * vn - (v0 * v0 + v1 * v1 + v2 * v2 if m == n else 0.0)
-                A[m, n] = (1.0 if m == n else 0.0) + K + K2 * f
-        for i in range(3):
-            for m in range(3):
-                LG[i, m] = L[0, i, m] + L[1, i, 0] * A[m, 0] + L[1, i, 1] * A[m, 1] + L[1, i, 2] * A[m, 2]
-    else:
-        # Q: the Householder reflection taking a to b, Q = I - 2 w w^T / |w|^2, w = a - b
-        w0, w1, w2 = a0 - b0, a1 - b1, a2 - b2
-        ww = w0 * w0 + w1 * w1 + w2 * w2
-        inv = 2.0 / ww if ww > 0.0 else 0.0
-        for i in range(3):
-            # (L_1 Q^T)[i, m] = sum_n L_1[i, n] Q[m, n]
-            lw = (L[1, i, 0] * w0 + L[1, i, 1] * w1 + L[1, i, 2] * w2) * inv
-            LG[i, 0] = L[0, i, 0] + L[1, i, 0] - lw * w0
-            LG[i, 1] = L[0, i, 1] + L[1, i, 1] - lw * w1
-            LG[i, 2] = L[0, i, 2] + L[1, i, 2] - lw * w2
-    keep = -1
-    least = np.inf
-    for j in range(k):
-        sn = np.sqrt(S[j, 0] * S[j, 0] + S[j, 1] * S[j, 1] + S[j, 2] * S[j, 2])
-        su = abs(S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2) / sn
-        if su < least:
-            least = su
-            keep = j
+            LG[i, m] = L[0, i, m] + L[1, i, 0] * V[m, 0] + L[1, i, 1] * V[m, 1] + L[1, i, 2] * V[m, 2]
+    cx, cy, cz = c[0], c[1], c[2]
     for j in range(k):
         if j == keep:
+            continue
+        xj = xi0 if j == 0 else xi1
+        if xj == xj:
+            cx, cy, cz = cx + xj * S[j, 0], cy + xj * S[j, 1], cz + xj * S[j, 2]
             continue
         sg = 1.0 if S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2 >= 0.0 else -1.0
         for i in range(3):
@@ -713,9 +734,10 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, rotate, work):
         return -np.inf, u0, u1, u2
     d0, d1, d2 = np.sqrt(lam0), np.sqrt(lam1), np.sqrt(lam2)
     # local frame of the ellipsoid: c and the kept segment in the eigenvector basis
-    cx = V[0, 0] * c[0] + V[1, 0] * c[1] + V[2, 0] * c[2]
-    cy = V[0, 1] * c[0] + V[1, 1] * c[1] + V[2, 1] * c[2]
-    cz = V[0, 2] * c[0] + V[1, 2] * c[1] + V[2, 2] * c[2]
+    wx, wy, wz = cx, cy, cz
+    cx = V[0, 0] * wx + V[1, 0] * wy + V[2, 0] * wz
+    cy = V[0, 1] * wx + V[1, 1] * wy + V[2, 1] * wz
+    cz = V[0, 2] * wx + V[1, 2] * wy + V[2, 2] * wz
     sx, sy, sz = 0.0, 0.0, 0.0
     if keep >= 0:
         sx = V[0, 0] * S[keep, 0] + V[1, 0] * S[keep, 1] + V[2, 0] * S[keep, 2]
@@ -728,7 +750,8 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, rotate, work):
         slack = 0.0
     size = r + np.sqrt(cx * cx + cy * cy + cz * cz) + d0 + d1 + d2 + np.sqrt(sx * sx + sy * sy + sz * sz)
     # | |L'^T v| - |L_G^T v| | <= |A' - A| / (|L'^T v| + |L_G^T v|) for the computed decomposition L'
-    lower = hv - slack * size - np.sqrt(resid) / np.sqrt(dmin2) - 4.0 * EPS * size
+    # and 16 ulps of size for the rounding of Q's orthogonality and of the sums
+    lower = hv - slack * size - np.sqrt(resid) / np.sqrt(dmin2) - 16.0 * EPS * size
     g0 = V[0, 0] * v0 + V[0, 1] * v1 + V[0, 2] * v2
     g1 = V[1, 0] * v0 + V[1, 1] * v1 + V[1, 2] * v2
     g2 = V[2, 0] * v0 + V[2, 1] * v1 + V[2, 2] * v2
@@ -788,14 +811,15 @@ def penetrating_solve(c, r, L, S, k, tol, u_out, work):
         done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, s0, s1, s2, np.bool_(True), work)
         if not done:
             return False, best
+        # segments on their kink circle at u (the walk's multiplier is not nan there)
+        on0 = k >= 1 and work[2, 0] == work[2, 0]
+        on1 = k == 2 and (work[2, 0] == work[2, 0] if ke < k else work[2, 1] == work[2, 1])
         h, witness, _xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
         if not witness <= tol:
             return False, h
-        lower, g0, g1, g2 = inner_bound(c, r, L, S, k, u0, u1, u2, np.bool_(False), work[3:12])
-        if not lower >= h - tol:
-            lower2, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, np.bool_(True), work[3:12])
-            if lower2 >= h - tol or lower2 > lower:
-                lower, g0, g1, g2 = lower2, q0, q1, q2
+        xi0 = work[2, 0] if on0 else np.nan
+        xi1 = work[2, 1] if on1 else np.nan
+        lower, g0, g1, g2 = _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, h - tol, work[3:12])
         if lower >= h - tol:
             u_out[0], u_out[1], u_out[2] = u0, u1, u2
             return True, h
@@ -806,6 +830,102 @@ def penetrating_solve(c, r, L, S, k, tol, u_out, work):
         if not _h(c, r, L, S, k, s0, s1, s2) < h - tol:
             return False, h
     return False, best
+
+
+@njit(cache=True, error_model="numpy")
+def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
+    """The largest :func:`inner_bound` over the schedule (each kept segment, nearest its kink circle
+    first; each twist; reflection, then rotation), stopping as soon as one reaches ``target``.
+
+    Returns ``(lower, g0, g1, g2)``: the bound and the direction of its inner body's minimum."""
+    lower = -np.inf
+    g0, g1, g2 = u0, u1, u2
+    first = -1
+    if k >= 1:
+        first = 0
+    if k == 2:
+        n0 = np.sqrt(S[0, 0] * S[0, 0] + S[0, 1] * S[0, 1] + S[0, 2] * S[0, 2])
+        n1 = np.sqrt(S[1, 0] * S[1, 0] + S[1, 1] * S[1, 1] + S[1, 2] * S[1, 2])
+        f0 = abs(S[0, 0] * u0 + S[0, 1] * u1 + S[0, 2] * u2) / n0
+        f1 = abs(S[1, 0] * u0 + S[1, 1] * u1 + S[1, 2] * u2) / n1
+        if f1 < f0:
+            first = 1
+    step = 2.0 * np.pi / TWISTS
+    for pass_ in range(2 if k == 2 else 1):
+        keep = first if pass_ == 0 else 1 - first
+        top = -np.inf
+        top_twist = 0.0
+        top_reflect = True
+        for t in range(TWISTS):
+            for reflect in (True, False):
+                lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, t * step, reflect, keep, xi0, xi1, work)
+                if lo > top:
+                    top, top_twist, top_reflect = lo, t * step, reflect
+                if lo > lower:
+                    lower, g0, g1, g2 = lo, q0, q1, q2
+                    if lower >= target:
+                        return lower, g0, g1, g2
+        # golden-section refinement of the best twist between its neighbours on the grid
+        lo_t, hi_t = top_twist - step, top_twist + step
+        x1 = hi_t - GOLDEN * (hi_t - lo_t)
+        x2 = lo_t + GOLDEN * (hi_t - lo_t)
+        f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep, xi0, xi1, work)
+        f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep, xi0, xi1, work)
+        for _ in range(TWIST_REFINE):
+            if f1 > lower:
+                lower, g0, g1, g2 = f1, p0, p1, p2
+            if f2 > lower:
+                lower, g0, g1, g2 = f2, r0, r1, r2
+            if lower >= target:
+                return lower, g0, g1, g2
+            if f1 >= f2:
+                hi_t, x2, f2, r0, r1, r2 = x2, x1, f1, p0, p1, p2
+                x1 = hi_t - GOLDEN * (hi_t - lo_t)
+                f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep, xi0, xi1, work)
+            else:
+                lo_t, x1, f1, p0, p1, p2 = x1, x2, f2, r0, r1, r2
+                x2 = lo_t + GOLDEN * (hi_t - lo_t)
+                f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep, xi0, xi1, work)
+    return lower, g0, g1, g2
+
+
+@njit(cache=True, error_model="numpy")
+def certified_solve(c, r, L, S, k, tol, u_out, work):
+    """``min H`` by the certified path the centre line points to: which one certified, and the value.
+
+    ``H(-c / |c|) <= 0`` proves the bodies do not penetrate (``min H <= H(-c / |c|)``): the separated path
+    first, the penetrating one for a touching pair it refuses. Otherwise (always when they penetrate, and
+    for a few separated pairs) the penetrating path first, then the separated one.
+
+    Parameters
+    ----------
+    c, r, L, S, k, tol, u_out
+        As in :func:`separated_solve`.
+    work : array, shape (12, 3)
+
+    Returns
+    -------
+    path : int
+        1 the separated path, 2 the penetrating path, 0 neither (the caller runs the exhaustive search).
+    h : float
+        ``min H`` when certified.
+    """
+    cn = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    deep = True
+    if cn > 0.0:
+        deep = _h(c, r, L, S, k, -c[0] / cn, -c[1] / cn, -c[2] / cn) > 0.0
+    if not deep:
+        ok, h, _gap = separated_solve(c, r, L, S, k, tol, u_out, work)
+        if ok:
+            return 1, h
+    ok, h = penetrating_solve(c, r, L, S, k, tol, u_out, work)
+    if ok:
+        return 2, h
+    if deep:
+        ok, h, _gap = separated_solve(c, r, L, S, k, tol, u_out, work)
+        if ok:
+            return 1, h
+    return 0, h
 
 
 @njit(cache=True, error_model="numpy")
@@ -829,9 +949,4 @@ def fast_path_rows(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, tol, path):
     inner = work[10:22]
     for i in range(path.shape[0]):
         r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
-        ok, _h_sep, _gap = separated_solve(c, r, L, S, k, tol * scale, u, inner)
-        if ok:
-            path[i] = 1
-            continue
-        ok, _h_pen = penetrating_solve(c, r, L, S, k, tol * scale, u, inner)
-        path[i] = 2 if ok else 0
+        path[i], _h = certified_solve(c, r, L, S, k, tol * scale, u, inner)
