@@ -76,3 +76,52 @@ def test_cell_bound_is_exact_in_the_limit_of_a_small_cap(k):
         for rho in (1e-2, 1e-4, 1e-6, 1e-9):
             gap = h0 - cell_lower_bound(u0, rho, c, r, L, 2, S, k, scratch)
             assert -1e-15 <= gap <= 2.0 * lipschitz * rho + 1e-14, f"gap {gap!r} at rho = {rho:g}"
+
+
+def _local_minimum(rng, k):
+    """A problem and a polished local minimum of its ``H`` (the search's Newton steps from a random start)."""
+    from reference_impl._kernels.support import _polish
+
+    c, r, L, S = _problem(rng, k)
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    best = _polish(c, r, L, 2, S, k, float(_h(u[None], c, r, L, S, k)[0]), u)
+    return c, r, L, S, u, best
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_local_cap_holds_on_every_sample_of_the_cap(k):
+    """The cap of :func:`support.local_cap` is proven ``H >= H(u) - tol``: check it on dense samples,
+    rim included, around polished local minima of random problems (a cap of radius 0 claims nothing)."""
+    from reference_impl._kernels.support import local_cap
+
+    rng = np.random.default_rng(10 + k)
+    caps = 0
+    for _ in range(300):
+        c, r, L, S, u, best = _local_minimum(rng, k)
+        tol = 1e-12 * (np.abs(c).sum() + r + np.abs(L).sum() + np.abs(S).sum())
+        cap = local_cap(c, r, L, 2, S, k, u, tol)
+        assert 0.0 <= cap < np.pi / 2
+        if cap == 0.0:
+            continue
+        caps += 1
+        h = _h(_cap_samples(rng, u, cap, 2000), c, r, L, S, k)
+        assert h.min() >= best - tol - 1e-15, (cap, best - h.min())
+    assert caps >= 20, caps  # enough caps that the check means something
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_the_cap_changes_no_certified_minimum(k):
+    """Branch and bound with and without the cap reach the same minimum (within the tolerance)."""
+    from reference_impl._kernels.branch_bound import branch_and_bound
+    from reference_impl._kernels.support import local_cap
+
+    rng = np.random.default_rng(20 + k)
+    for _ in range(40):
+        c, r, L, S, u, best = _local_minimum(rng, k)
+        tol = 1e-12 * (np.abs(c).sum() + r + np.abs(L).sum() + np.abs(S).sum())
+        cap = local_cap(c, r, L, 2, S, k, u, tol)
+        plain, ok0, _n0 = branch_and_bound(c, r, L, 2, S, k, best, u.copy(), tol, u.copy(), 0.0)
+        capped, ok1, _n1 = branch_and_bound(c, r, L, 2, S, k, best, u.copy(), tol, u.copy(), cap)
+        assert ok0 and ok1
+        assert abs(plain - capped) <= tol, (plain, capped, cap)

@@ -222,8 +222,11 @@ def _probe(u, c, r, L, ne, S, k, best, ubest, margin):
 
 
 @njit(cache=True)
-def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol):
+def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centre, cap):
     """Lower ``best`` to within ``tol`` of ``min_{|u| = 1} H(u)``; ``ubest`` follows.
+
+    Cells inside the cap of angular radius ``cap`` around ``cap_centre`` are skipped: the caller has
+    proven ``H >= best - tol`` there (:func:`support.local_cap`; ``cap = 0``: no cap).
 
     Parameters
     ----------
@@ -235,6 +238,9 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol):
         Its direction, updated in place.
     tol : float
         Absolute tolerance of the certificate.
+    cap_centre : array, shape (3,)
+    cap : float
+        Angular radius (rad).
 
     Returns
     -------
@@ -254,7 +260,7 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol):
         for a in range(START_CELLS):
             for b in range(START_CELLS):
                 lb, best = _examine(face, -1.0 + a * step, -1.0 + b * step, step, c, r, L, ne, S, k, best,
-                                    ubest, tol, scratch)
+                                    ubest, tol, scratch, cap_centre, cap)
                 examined += 1
                 n = _heap_push(heap, cells, n, lb, face, -1.0 + a * step, -1.0 + b * step, step)
     # Best first: the cell of least bound is split until no cell can beat the best by tol.
@@ -274,7 +280,7 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol):
         for cs in (0.0, 1.0):
             for ct in (0.0, 1.0):
                 clb, best = _examine(face, s0 + cs * half, t0 + ct * half, half, c, r, L, ne, S, k, best,
-                                     ubest, tol, scratch)
+                                     ubest, tol, scratch, cap_centre, cap)
                 examined += 1
                 if clb < best - tol:
                     n = _heap_push(heap, cells, n, clb, face, s0 + cs * half, t0 + ct * half, half)
@@ -282,13 +288,15 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol):
 
 
 @njit(cache=True)
-def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch):
+def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centre, cap):
     """Probe a cell (its centre and the nearest points of the kink circles through it) and bound it.
 
-    Returns ``(lower_bound, best)``."""
+    Returns ``(lower_bound, best)``; the bound is ``inf`` for a cell inside the proven cap."""
     centre = scratch[16]
     probe = scratch[17]
     rho = _cell_cap(face, s0, t0, size, centre, probe)
+    if cap > 0.0 and np.arccos(min(1.0, dot3(centre, cap_centre))) + rho <= cap * (1.0 - 1e-9):
+        return np.inf, best
     best = _probe(centre, c, r, L, ne, S, k, best, ubest, 1e-3 * tol)
     # Minima very often sit on a kink circle, where H grows linearly across: probe the circles'
     # points nearest to the centre too, or no centre would get within tol of such a minimum.

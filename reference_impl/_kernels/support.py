@@ -354,9 +354,136 @@ def _search(c, r, R, L, S, k, scale, ubest):
     best = _polish(c, r, L, 2, S, k, best, ubest)
     # The starts are heuristics when the bodies penetrate: certify the global minimum, then polish
     # the direction in its basin (the certificate gets the value, Newton the last bits).
-    best, _certified, _examined = branch_and_bound(c, r, L, 2, S, k, best, ubest, CERTIFICATE_TOL * scale)
+    cap_centre = ubest.copy()
+    cap = local_cap(c, r, L, 2, S, k, cap_centre, CERTIFICATE_TOL * scale)
+    best, _certified, _examined = branch_and_bound(c, r, L, 2, S, k, best, ubest, CERTIFICATE_TOL * scale,
+                                                   cap_centre, cap)
     best = _polish(c, r, L, 2, S, k, best, ubest)
     return _settle(c, r, L, 2, S, k, best, ubest, 8e-16 * scale)
+
+
+#: Bound of the third derivative of the Euclidean norm along unit directions at unit distance,
+#: ``max |d^3 |y| / dt^3| = 2 / sqrt(3) |d|^3 / |y|^2``.
+NORM_THIRD = 1.1547005383792517
+#: Fraction of ``3 mu / K3`` used as the cap's chart radius (below 3, the cubic term never wins).
+CAP_FRACTION = 2.9
+#: Chart radii tried for the cap (1, 1/2, 1/4, ...).
+CAP_HALVINGS = 24
+#: Segments within this sine of their kink circle count as on it (their multiplier enters).
+ON_KINK_SINE = 1e-9
+
+
+@njit(cache=True)
+def local_cap(c, r, L, ne, S, k, u, tol):
+    """Angular radius of a cap around ``u`` on which ``H >= H(u) - tol`` is proven (``0``: none).
+
+    Each segment enters by a linear minorant tight at ``u`` (``sign(s_j . u) s_j . v`` off its kink
+    circle, ``xi_j s_j . v`` with the multiplier that makes ``u`` stationary on it), so ``H >= F + r``
+    everywhere with ``F(v) = w . v + sum_e |L_e^T v|`` smooth and ``F(u) + r = H(u)``. In the chart
+    ``v = (u + t) / |u + t|`` (``t`` perpendicular to ``u``), ``F(v) >= F(u)`` iff
+    ``phi(t) = F(u + t) - F(u) sqrt(1 + |t|^2) >= 0``, and by Taylor's theorem
+
+        phi(t) >= -|g_T| |t| + mu |t|^2 / 2 - K3 |t|^3 / 6,
+
+    with ``g_T`` the tangential gradient, ``mu`` the least eigenvalue of the Riemannian Hessian and
+    ``K3 = (2 / sqrt(3)) (sum_e d_max,e^3 / m_e^2 + |F(u)|)`` a bound of the third derivatives of both
+    terms of ``phi`` on ``|t| <= tau`` (each is a norm of an affine image of ``t``; ``m_e`` bounds
+    ``|L_e^T (u + t)|`` below there: ``max(d_min,e, |L_e^T u| - d_max,e tau)``). So ``H >= H(u) - tol`` on
+    ``|t| <= tau <= 2.9 mu / K3(tau)`` if ``|g_T| tau <= tol / 2`` (and, for a segment on its circle,
+    ``2 |s . u| <= tol / 2``, the minorant's defect at ``u``): the cap of angular radius ``arctan(tau)``. The
+    branch and bound skips the cells inside it, which is where it would otherwise split cells down to
+    the tolerance.
+
+    Parameters
+    ----------
+    c, r, L, ne, S, k
+        As in :func:`branch_bound.cell_lower_bound`.
+    u : array, shape (3,)
+        A stationary point of ``H`` (unit).
+    tol : float
+        Absolute tolerance.
+
+    Returns
+    -------
+    float
+        The angular radius (rad), ``0`` when the point is not a strict local minimum this proves.
+    """
+    w = c.copy()
+    on = -1
+    for j in range(k):
+        sn = norm3(S[j])
+        su = dot3(S[j], u)
+        if abs(su) > ON_KINK_SINE * sn:
+            w += (1.0 if su > 0.0 else -1.0) * S[j]
+        elif on < 0:
+            on = j
+        else:
+            return 0.0  # two kink circles cross at u: a corner, which the cells' bounds resolve
+    g = np.empty(3)
+    Hm = np.empty((3, 3))
+    e1 = np.empty(3)
+    e2 = np.empty(3)
+    if on >= 0:
+        # the minorant is tight at u only to 2 |s . u|: that must fit in the tolerance
+        if not 2.0 * abs(dot3(S[on], u)) <= 0.5 * tol:
+            return 0.0
+        # the multiplier that makes u stationary along the normal of the kink circle: xi s_T = -g_T
+        _region_grad_hess(u, w, L, ne, g, Hm)
+        st = S[on] - dot3(S[on], u) * u
+        st2 = dot3(st, st)
+        if not st2 > 0.0:
+            return 0.0
+        xi = -dot3(g, st) / st2
+        if not abs(xi) <= 1.0:
+            return 0.0
+        w += xi * S[on]
+    val = _region_grad_hess(u, w, L, ne, g, Hm)
+    _plane_basis(u, g, e1, e2)
+    g1 = dot3(e1, g)
+    g2 = dot3(e2, g)
+    gt = np.sqrt(g1 * g1 + g2 * g2)
+    He1 = Hm @ e1
+    He2 = Hm @ e2
+    h11 = dot3(e1, He1) - val
+    h12 = dot3(e1, He2)
+    h22 = dot3(e2, He2) - val
+    mu = 0.5 * (h11 + h22) - np.sqrt(0.25 * (h11 - h22) * (h11 - h22) + h12 * h12)
+    # K3(tau): on |t| <= tau, |L_e^T (u + t)| >= max(d_min,e, |L_e^T u| - d_max,e tau); the largest tau of a
+    # halving sequence with tau <= 2.9 mu / K3(tau) (K3 grows with tau, so the test is monotone)
+    dmax = np.zeros(2)
+    dmin = np.full(2, np.inf)
+    yu = np.zeros(2)
+    size = abs(val)
+    for e in range(ne):
+        y0 = L[e, 0, 0] * u[0] + L[e, 1, 0] * u[1] + L[e, 2, 0] * u[2]
+        y1 = L[e, 0, 1] * u[0] + L[e, 1, 1] * u[1] + L[e, 2, 1] * u[2]
+        y2 = L[e, 0, 2] * u[0] + L[e, 1, 2] * u[1] + L[e, 2, 2] * u[2]
+        yu[e] = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+        for a in range(3):
+            d = np.sqrt(L[e, 0, a] * L[e, 0, a] + L[e, 1, a] * L[e, 1, a] + L[e, 2, a] * L[e, 2, a])
+            dmax[e] = max(dmax[e], d)
+            dmin[e] = min(dmin[e], d)
+        if not dmin[e] > 0.0:
+            return 0.0
+        size += dmax[e] * dmax[e] / dmin[e]
+    # the Hessian's rounding: its entries are of order size
+    mu -= 1e-12 * size
+    if not mu > 0.0:
+        return 0.0
+    tau = 1.0
+    for _ in range(CAP_HALVINGS):
+        k3 = abs(val)
+        for e in range(ne):
+            low = max(dmin[e], yu[e] - dmax[e] * tau)
+            k3 += dmax[e] * dmax[e] * dmax[e] / (low * low)
+        if tau <= CAP_FRACTION * mu / (NORM_THIRD * k3):
+            break
+        tau *= 0.5
+    else:
+        return 0.0
+    if not gt * tau <= 0.5 * tol:
+        return 0.0
+    return np.arctan(tau)
 
 
 @njit(cache=True)

@@ -287,7 +287,9 @@ def _read_baseline(path: Path, section: str) -> dict[str, dict]:
 
 
 def _write_baseline(path: Path, section: str, results: dict[str, dict], cpu: str,
-                    keep_larger: bool = False) -> None:
+                    keep_larger: bool = False, partial: bool = False) -> None:
+    """Write ``results`` as the baseline's ``section``; ``partial`` (a run of selected benchmarks) keeps
+    the section's other entries, else the section is replaced."""
     data = json.loads(path.read_text()) if path.exists() else {}
     data["about"] = ("Ratios kernel time / coal per-call time (best rounds, same run) per benchmark, with the CPU "
                      "they were measured on; written by `make bench-baseline`, checked by `make bench-check` (see "
@@ -296,6 +298,8 @@ def _write_baseline(path: Path, section: str, results: dict[str, dict], cpu: str
            for name, e in sorted(results.items()) if e["ratio"] is not None}
     if keep_larger:
         new = larger_ratios(data.get(section, {}), new)
+    elif partial:
+        new = dict(sorted({**data.get(section, {}), **new}.items()))
     data[section] = new
     atomic_write_json(path, data)
 
@@ -347,7 +351,8 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("results", type=Path, help="pytest-benchmark JSON file")
         else:
             p.add_argument("--select", default=None, help="pytest -k expression (default: all; quick: "
-                                                          f"'{QUICK_DESELECT}')")
+                                                          f"'{QUICK_DESELECT}'); a baseline of selected "
+                                                          "benchmarks keeps the other entries")
             p.add_argument("--json", type=Path, default=None, help="also keep the run's JSON here")
         p.add_argument("--quick", action="store_true", help="the quick sizes (CI); its own baseline section")
         p.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
@@ -376,7 +381,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.json is not None:
                 atomic_write_bytes(args.json, (tmp / "run.json").read_bytes())
         if args.command == "baseline":
-            _write_baseline(args.baseline, section, results, describe_machine()["cpu"], keep_larger=args.keep_larger)
+            _write_baseline(args.baseline, section, results, describe_machine()["cpu"], keep_larger=args.keep_larger,
+                            partial=args.select is not None)
             print(format_table(compare(results, {}, args.tolerance), args.tolerance))
             print(f"benchcheck: wrote the '{section}' section of {args.baseline}")
             return 0

@@ -142,3 +142,11 @@ def test_baseline_is_the_median_run():
     runs = [{"a": entry(0.3), "b": entry(None)}, {"a": entry(0.1)}, {"a": entry(0.2), "c": entry(0.5)}]
     med = benchcheck.median_of_runs(runs)
     assert med["a"]["ratio"] == 0.2 and med["b"]["ratio"] is None and med["c"]["ratio"] == 0.5
+
+
+def test_a_baseline_of_selected_benchmarks_replaces_only_their_entries(tmp_path):
+    path = tmp_path / "baseline.json"
+    benchcheck._write_baseline(path, "full", {"a": entry(0.1), "b": entry(0.5)}, "cpu A")
+    benchcheck._write_baseline(path, "full", {"b": entry(0.05), "c": entry(0.3)}, "cpu A", partial=True)
+    assert {k: e["ratio"] for k, e in benchcheck._read_baseline(path, "full").items()} == {
+        "a": 0.1, "b": 0.05, "c": 0.3}
