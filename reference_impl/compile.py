@@ -37,4 +37,4 @@ def compile_part(name: str) -> None:
     out = np.zeros((3, 3))
     two_ellipsoid_pair(np.zeros(3), 0.0, np.eye(3), np.full(3, 0.1), np.zeros(3),
                        np.array([1.0, 0.0, 0.0]), 0.0, np.eye(3), np.full(3, 0.1), np.zeros(3),
-                       out[0], out[1], out[2], np.bool_(False))
+                       out[0], out[1], out[2], np.bool_(False), np.zeros(3))

@@ -73,7 +73,7 @@ def _search(pA, pB):
                 k += 1
         R = np.ascontiguousarray(np.stack([pA[3][i], pB[3][i]]))
         D = np.ascontiguousarray(np.stack([pA[4][i], pB[4][i]]))
-        d[i] = -search_two_ellipsoids(c, float(pA[1][i] + pB[1][i]), R, D, S, k, u)
+        d[i] = -search_two_ellipsoids(c, float(pA[1][i] + pB[1][i]), R, D, S, k, u, np.zeros(3))
     return d
 
 

@@ -74,7 +74,7 @@ def _solve_face(rho, v, nv, t):
 
 
 @njit(cache=True)
-def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal, fast):
+def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal, fast, start):
     """Exact signed distance of two packed primitives that both have an ellipsoid part
     (:func:`support.minimize_two_ellipsoids`).
 
@@ -93,6 +93,9 @@ def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal, f
     fast : bool
         Try the certified fast paths first; else straight to the exhaustive search (for a caller whose
         fast paths have already refused the pair).
+    start : array, shape (3,)
+        A direction the exhaustive search considers first (where the caller's fast path ended); zero
+        for none.
 
     Returns
     -------
@@ -120,7 +123,7 @@ def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal, f
     if fast:
         h = minimize_two_ellipsoids(c, r, R2, D2, S, k, u)
     else:
-        h = search_two_ellipsoids(c, r, R2, D2, S, k, u)
+        h = search_two_ellipsoids(c, r, R2, D2, S, k, u, start)
     # Support points with the segment terms left out where u is perpendicular to the segment.
     neg = -u
     for i in range(3):
@@ -205,7 +208,7 @@ def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i
         if not separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, CERTIFICATE_TOL, dist, pa, pb, normal,
                              work):
             dist[i] = two_ellipsoid_pair(cA[i], rA[i], RA[i], DA[i], sA[i], cB[i], rB[i], RB[i], DB[i], sB[i],
-                                         pa[i], pb[i], normal[i], np.bool_(False))
+                                         pa[i], pb[i], normal[i], np.bool_(False), work[9])
         return
     dist[i] = d
     normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
@@ -297,6 +300,7 @@ def pairs_indexed(V, ia, ib, out):
         -1 on success, else the first ``k`` whose indices are out of range (nothing written there).
     """
     n = V.shape[0]
+    no_start = np.zeros(3)
     for k in range(ia.shape[0]):
         i = ia[k]
         j = ib[k]
@@ -310,7 +314,8 @@ def pairs_indexed(V, ia, ib, out):
             nr = out[k, 1:4]
             out[k, 0] = two_ellipsoid_pair(
                 V[i, 0:3], V[i, 3], V[i, 5:14].reshape((3, 3)), V[i, 14:17], V[i, 17:20],
-                V[j, 0:3], V[j, 3], V[j, 5:14].reshape((3, 3)), V[j, 14:17], V[j, 17:20], pa, pb, nr, np.bool_(True))
+                V[j, 0:3], V[j, 3], V[j, 5:14].reshape((3, 3)), V[j, 14:17], V[j, 17:20], pa, pb, nr, np.bool_(True),
+                no_start)
             continue
         out[k, 0] = d
         out[k, 1], out[k, 2], out[k, 3] = nx, ny, nz

@@ -310,7 +310,7 @@ def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
     path, h = certified_solve(c, r, L, S, k, CERTIFICATE_TOL * scale, ubest, work)
     if path != 0:
         return h
-    return _search(c, r, R, L, S, k, scale, ubest)
+    return _search(c, r, R, L, S, k, scale, ubest, ubest.copy())
 
 
 @njit(cache=True)
@@ -330,16 +330,20 @@ def _two_ellipsoid_data(c, r, R, D, S, k):
 
 
 @njit(cache=True)
-def search_two_ellipsoids(c, r, R, D, S, k, ubest):
+def search_two_ellipsoids(c, r, R, D, S, k, ubest, start):
     """:func:`minimize_two_ellipsoids` without the fast path: the exhaustive search (branch and bound),
-    whatever the pair (same arguments)."""
+    whatever the pair (same arguments, and ``start`` (3,), a direction to consider first, e.g. where
+    the fast path's walk ended; zero for none)."""
     L, scale = _two_ellipsoid_data(c, r, R, D, S, k)
-    return _search(c, r, R, L, S, k, scale, ubest)
+    return _search(c, r, R, L, S, k, scale, ubest, start)
 
 
 @njit(cache=True)
-def _search(c, r, R, L, S, k, scale, ubest):
+def _search(c, r, R, L, S, k, scale, ubest, start):
     best = np.inf
+    sn = norm3(start)
+    if sn > 0.0:
+        best = _consider(start / sn, c, r, L, 2, S, k, best, ubest)
     # A few cheap starts (the centre line, the ellipsoids' axes, the kink points), one polished: the
     # branch and bound needs a good value early to discard cells, not a globally right start.
     cn = norm3(c)

@@ -778,7 +778,10 @@ def penetrating_solve(c, r, L, S, k, tol, u_out, work):
     -------
     certified : bool
     h : float
-        ``min H`` (``-distance``) when certified.
+        ``min H`` (``-distance``) when certified, else the value at ``u_out``.
+
+    On a refusal ``u_out`` holds the last stationary point the walk reached (else the best start): a
+    good first candidate for the exhaustive search.
     """
     best = np.inf
     s0, s1, s2 = 0.0, 0.0, 0.0
@@ -805,12 +808,15 @@ def penetrating_solve(c, r, L, S, k, tol, u_out, work):
                 if hv < best:
                     best = hv
                     s0, s1, s2 = sg * n0 / nn, sg * n1 / nn, sg * n2 / nn
+    u_out[0], u_out[1], u_out[2] = s0, s1, s2
     if not best < np.inf:
         return False, best
     for _ in range(MAX_DEEP_TRIES):
         done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, s0, s1, s2, np.bool_(True), work)
         if not done:
-            return False, best
+            u_out[0], u_out[1], u_out[2] = s0, s1, s2
+            return False, _h(c, r, L, S, k, s0, s1, s2)
+        u_out[0], u_out[1], u_out[2] = u0, u1, u2
         # segments on their kink circle at u (the walk's multiplier is not nan there)
         on0 = k >= 1 and work[2, 0] == work[2, 0]
         on1 = k == 2 and (work[2, 0] == work[2, 0] if ke < k else work[2, 1] == work[2, 1])
@@ -829,7 +835,7 @@ def penetrating_solve(c, r, L, S, k, tol, u_out, work):
         s0, s1, s2 = g0 / gn, g1 / gn, g2 / gn
         if not _h(c, r, L, S, k, s0, s1, s2) < h - tol:
             return False, h
-    return False, best
+    return False, _h(c, r, L, S, k, u_out[0], u_out[1], u_out[2])
 
 
 @njit(cache=True, error_model="numpy")
@@ -908,7 +914,8 @@ def certified_solve(c, r, L, S, k, tol, u_out, work):
     path : int
         1 the separated path, 2 the penetrating path, 0 neither (the caller runs the exhaustive search).
     h : float
-        ``min H`` when certified.
+        ``min H`` when certified; else ``u_out`` holds the penetrating path's last direction and ``h`` its
+        value (a start for the exhaustive search).
     """
     cn = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
     deep = True
@@ -922,9 +929,11 @@ def certified_solve(c, r, L, S, k, tol, u_out, work):
     if ok:
         return 2, h
     if deep:
-        ok, h, _gap = separated_solve(c, r, L, S, k, tol, u_out, work)
+        p0, p1, p2 = u_out[0], u_out[1], u_out[2]
+        ok, hs, _gap = separated_solve(c, r, L, S, k, tol, u_out, work)
         if ok:
-            return 1, h
+            return 1, hs
+        u_out[0], u_out[1], u_out[2] = p0, p1, p2
     return 0, h
 
 
