@@ -16,8 +16,8 @@ from ..tolerance import tol
 from .h_value import support_value
 from .vec import dot3, norm3
 
-#: Cube-face cells per side at the start (6 * 4 * 4 = 96 cells of angular radius < 0.4 rad).
-START_CELLS = 4
+#: Cube-face cells per side at the start (6 * 3 * 3 = 54 cells of angular radius < 0.45 rad).
+START_CELLS = 3
 #: Cells smaller than this (cube-face units, ~ angular size) are not split further.
 MIN_SIZE = tol.cell_size
 #: Cells examined before the search gives up certifying (a pathological, degenerate pair).
@@ -289,7 +289,8 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centre, cap):
 
 @njit(cache=True)
 def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centre, cap):
-    """Probe a cell (its centre and the nearest points of the kink circles through it) and bound it.
+    """Bound a cell and, unless the bound discards it, probe it (its centre and the nearest points of
+    the kink circles through it).
 
     Returns ``(lower_bound, best)``; the bound is ``inf`` for a cell inside the proven cap."""
     centre = scratch[16]
@@ -297,6 +298,9 @@ def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, c
     rho = _cell_cap(face, s0, t0, size, centre, probe)
     if cap > 0.0 and np.arccos(min(1.0, dot3(centre, cap_centre))) + rho <= cap * (1.0 - 1e-9):
         return np.inf, best
+    lb = cell_lower_bound(centre, rho, c, r, L, ne, S, k, scratch)
+    if lb >= best - tol:
+        return lb, best  # discarded: no point of it can lower the best by more than tol, so no probe
     best = _probe(centre, c, r, L, ne, S, k, best, ubest, 1e-3 * tol)
     # Minima very often sit on a kink circle, where H grows linearly across: probe the circles'
     # points nearest to the centre too, or no centre would get within tol of such a minimum.
@@ -307,7 +311,7 @@ def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, c
             for i in range(3):
                 probe[i] = centre[i] - us * S[j, i] / sn
             best = _probe(probe, c, r, L, ne, S, k, best, ubest, 1e-3 * tol)
-    return cell_lower_bound(centre, rho, c, r, L, ne, S, k, scratch), best
+    return lb, best
 
 
 @njit(cache=True)
