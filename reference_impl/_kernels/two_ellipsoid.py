@@ -759,30 +759,9 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work)
 
 
 @njit(cache=True, error_model="numpy")
-def penetrating_solve(c, r, L, S, k, tol, u_out, work):
-    """Certified ``min H`` of any two-ellipsoid pair (penetrating, touching or separated), or a refusal.
-
-    The best of the cheap starts (the centre line, the ellipsoids' axes, the kink points) is walked to
-    a stationary point ``u`` of ``H`` (:func:`_walk`, exact Newton); it is accepted when the witness
-    residual is below ``tol`` and :func:`inner_bound` proves ``min H >= H(u) - tol``. A failed bound
-    whose own minimiser is lower restarts the walk there.
-
-    Parameters
-    ----------
-    c, r, L, S, k, tol, u_out
-        As in :func:`separated_solve`.
-    work : array, shape (12, 3)
-        Work space; ``work[2, :k]`` holds the segments' multipliers on return.
-
-    Returns
-    -------
-    certified : bool
-    h : float
-        ``min H`` (``-distance``) when certified, else the value at ``u_out``.
-
-    On a refusal ``u_out`` holds the last stationary point the walk reached (else the best start): a
-    good first candidate for the exhaustive search.
-    """
+def _best_start(c, r, L, S, k):
+    """The least ``H`` over the cheap starts (the centre line, the ellipsoids' axes, the kink points):
+    returns ``(H, u0, u1, u2)``."""
     best = np.inf
     s0, s1, s2 = 0.0, 0.0, 0.0
     cn = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
@@ -808,6 +787,36 @@ def penetrating_solve(c, r, L, S, k, tol, u_out, work):
                 if hv < best:
                     best = hv
                     s0, s1, s2 = sg * n0 / nn, sg * n1 / nn, sg * n2 / nn
+    return best, s0, s1, s2
+
+
+@njit(cache=True, error_model="numpy")
+def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
+    """Certified ``min H`` of any two-ellipsoid pair (penetrating, touching or separated), or a refusal.
+
+    The best of the cheap starts (the centre line, the ellipsoids' axes, the kink points) is walked to
+    a stationary point ``u`` of ``H`` (:func:`_walk`, exact Newton); it is accepted when the witness
+    residual is below ``tol`` and :func:`inner_bound` proves ``min H >= H(u) - tol``. A failed bound
+    whose own minimiser is lower restarts the walk there.
+
+    Parameters
+    ----------
+    c, r, L, S, k, tol, u_out
+        As in :func:`separated_solve`.
+    best, s0, s1, s2 : float
+        The best start and its value (:func:`_best_start`).
+    work : array, shape (12, 3)
+        Work space; ``work[2, :k]`` holds the segments' multipliers on return.
+
+    Returns
+    -------
+    certified : bool
+    h : float
+        ``min H`` (``-distance``) when certified, else the value at ``u_out``.
+
+    On a refusal ``u_out`` holds the last stationary point the walk reached (else the best start): a
+    good first candidate for the exhaustive search.
+    """
     u_out[0], u_out[1], u_out[2] = s0, s1, s2
     if not best < np.inf:
         return False, best
@@ -821,8 +830,8 @@ def penetrating_solve(c, r, L, S, k, tol, u_out, work):
         on0 = k >= 1 and work[2, 0] == work[2, 0]
         on1 = k == 2 and (work[2, 0] == work[2, 0] if ke < k else work[2, 1] == work[2, 1])
         h, witness, _xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
-        if not witness <= tol:
-            return False, h
+        if not witness <= tol or h < -tol:
+            return False, h  # h < 0: the bodies are apart after all, which the separated path certifies
         xi0 = work[2, 0] if on0 else np.nan
         xi1 = work[2, 1] if on1 else np.nan
         lower, g0, g1, g2 = _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, h - tol, work[3:12])
@@ -897,11 +906,12 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
 
 @njit(cache=True, error_model="numpy")
 def certified_solve(c, r, L, S, k, tol, u_out, work):
-    """``min H`` by the certified path the centre line points to: which one certified, and the value.
+    """``min H`` by the certified path the cheap starts point to: which one certified, and the value.
 
-    ``H(-c / |c|) <= 0`` proves the bodies do not penetrate (``min H <= H(-c / |c|)``): the separated path
-    first, the penetrating one for a touching pair it refuses. Otherwise (always when they penetrate, and
-    for a few separated pairs) the penetrating path first, then the separated one.
+    A start with ``H(u) <= 0`` (the centre line, an axis, a kink point) proves that the bodies do not
+    penetrate (``min H <= H(u)``): the separated path first, the penetrating one for a touching pair it
+    refuses. Otherwise (always when they penetrate, and for a few separated pairs) the penetrating path
+    first, from the best start, then the separated one.
 
     Parameters
     ----------
@@ -917,15 +927,18 @@ def certified_solve(c, r, L, S, k, tol, u_out, work):
         ``min H`` when certified; else ``u_out`` holds the penetrating path's last direction and ``h`` its
         value (a start for the exhaustive search).
     """
+    # the centre line alone settles most pairs: the other starts only when it does not
     cn = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
-    deep = True
-    if cn > 0.0:
-        deep = _h(c, r, L, S, k, -c[0] / cn, -c[1] / cn, -c[2] / cn) > 0.0
+    deep = not (cn > 0.0 and _h(c, r, L, S, k, -c[0] / cn, -c[1] / cn, -c[2] / cn) <= 0.0)
+    if deep:
+        start, s0, s1, s2 = _best_start(c, r, L, S, k)
+        deep = start > 0.0
     if not deep:
         ok, h, _gap = separated_solve(c, r, L, S, k, tol, u_out, work)
         if ok:
             return 1, h
-    ok, h = penetrating_solve(c, r, L, S, k, tol, u_out, work)
+        start, s0, s1, s2 = _best_start(c, r, L, S, k)
+    ok, h = penetrating_solve(c, r, L, S, k, tol, start, s0, s1, s2, u_out, work)
     if ok:
         return 2, h
     if deep:
