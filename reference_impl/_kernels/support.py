@@ -412,6 +412,12 @@ def local_cap(c, r, L, ne, S, k, u, tol):
     float
         The angular radius (rad), ``0`` when the point is not a strict local minimum this proves.
     """
+    for e in range(ne):
+        y0 = L[e, 0, 0] * u[0] + L[e, 1, 0] * u[1] + L[e, 2, 0] * u[2]
+        y1 = L[e, 0, 1] * u[0] + L[e, 1, 1] * u[1] + L[e, 2, 1] * u[2]
+        y2 = L[e, 0, 2] * u[0] + L[e, 1, 2] * u[1] + L[e, 2, 2] * u[2]
+        if not 0.0 < y0 * y0 + y1 * y1 + y2 * y2 < np.inf:
+            return 0.0  # a degenerate or non-finite term: nothing to prove (and no Hessian)
     w = c.copy()
     on = -1
     for j in range(k):
