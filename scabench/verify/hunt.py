@@ -320,7 +320,10 @@ def _shrink(queries: _Queries, strategy, worst: dict, budget: int, seed: int):
         err, ref, dist = queries.error(a, b)
     except _OutOfTime:  # the failure cap was reached: no more queries
         ref = np.nan
-    if not np.isfinite(ref):  # the shrunk pair's query failed: keep the search's worst
+    if np.isfinite(ref) and not np.isfinite(dist):
+        # a pair answered with a number during the search is answered with none now
+        queries.unrepeatable = True
+    if not (np.isfinite(ref) and np.isfinite(dist)):  # the shrunk pair's query failed: keep the search's worst
         a, b = worst["a"], worst["b"]
         err, ref, dist = worst["err"], worst["ref"], worst["dist"]
     return a, b, err, ref, dist

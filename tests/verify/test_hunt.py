@@ -170,6 +170,31 @@ def make_unrepeatable():
     return Unrepeatable()
 
 
+class NanOnRepeat(Unrepeatable):
+    """Off by 1 cm the first time it is asked a pair, NaN when asked it again."""
+
+    name = "nan-on-repeat"
+
+    def distance(self, A, B):
+        first = (repr(A), repr(B)) not in self.seen
+        res = super().distance(A, B)
+        return res if first else ri.DistanceResult(np.full_like(res.distance, np.nan), res.point_a, res.point_b,
+                                                   res.normal)
+
+
+def test_a_backend_that_answers_a_pair_with_nan_when_asked_again_saves_a_readable_case(tmp_path, monkeypatch):
+    # as a built-in adapter: its answers reach the hunt unchecked (a user backend's NaN is a query error)
+    monkeypatch.setattr("scabench.verify.hunt.get_backend", lambda name: NanOnRepeat())
+    result = hunt_pair("nan-on-repeat", ("sphere", "sphere"), budget=20, seed=0, save=True, found_dir=str(tmp_path),
+                       isolate=False)
+    assert result.status == "ok" and "not repeatable" in result.note
+    assert result.worst_error == pytest.approx(1e-2, rel=1e-6)
+    saved = sorted(tmp_path.glob("*.toml"))
+    assert saved
+    for path in saved:
+        load_family(path)  # finite numbers only: the accuracy suite reads these back
+
+
 def test_a_backend_that_answers_a_pair_differently_is_reported_not_a_crash():
     result = hunt_pair(f"{HERE}:make_unrepeatable", ("sphere", "sphere"), budget=20, seed=0, save=False,
                        isolate=False)
