@@ -848,9 +848,55 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
 
 
 @njit(cache=True, error_model="numpy")
+def _aligned_twist(L, u0, u1, u2, reflect, Q):
+    """The twist of :func:`inner_bound` that makes the inner body closest to ``M`` to second order at ``u``.
+
+    With ``E = [e1 e2]`` an orthonormal basis of the plane perpendicular to ``b`` (``e2 = b x e1``), the
+    Hessian deficit is smallest where ``tr(X^T Y)`` is largest, ``X = L_0 E`` and
+    ``Y = L_1 Q^T E = M Rot(-twist)`` with ``M = L_1 Q_0^T E``: a two-dimensional Procrustes problem,
+    ``twist = -atan2(C_01 - C_10, C_00 + C_11)`` for ``C = X^T M``. ``Q`` (3, 3) is work space.
+    """
+    y0, y1, y2 = 0.0, 0.0, 0.0
+    z0, z1, z2 = 0.0, 0.0, 0.0
+    for m in range(3):
+        ym = L[0, 0, m] * u0 + L[0, 1, m] * u1 + L[0, 2, m] * u2
+        zm = L[1, 0, m] * u0 + L[1, 1, m] * u1 + L[1, 2, m] * u2
+        if m == 0:
+            y0, z0 = ym, zm
+        elif m == 1:
+            y1, z1 = ym, zm
+        else:
+            y2, z2 = ym, zm
+    b0, b1, b2 = _unit(y0, y1, y2)
+    a0, a1, a2 = _unit(z0, z1, z2)
+    _base_map(a0, a1, a2, b0, b1, b2, reflect, Q)
+    e0, e1, e2 = perpendicular_unit(b0, b1, b2)
+    f0, f1, f2 = b1 * e2 - b2 * e1, b2 * e0 - b0 * e2, b0 * e1 - b1 * e0
+    C00 = C01 = C10 = C11 = 0.0
+    for col in range(2):
+        v0, v1, v2 = (e0, e1, e2) if col == 0 else (f0, f1, f2)
+        # Q_0^T v, then L_1 (Q_0^T v) and L_0 v
+        q0 = Q[0, 0] * v0 + Q[1, 0] * v1 + Q[2, 0] * v2
+        q1 = Q[0, 1] * v0 + Q[1, 1] * v1 + Q[2, 1] * v2
+        q2 = Q[0, 2] * v0 + Q[1, 2] * v1 + Q[2, 2] * v2
+        for i in range(3):
+            mi = L[1, i, 0] * q0 + L[1, i, 1] * q1 + L[1, i, 2] * q2
+            x0i = L[0, i, 0] * e0 + L[0, i, 1] * e1 + L[0, i, 2] * e2
+            x1i = L[0, i, 0] * f0 + L[0, i, 1] * f1 + L[0, i, 2] * f2
+            if col == 0:
+                C00 += x0i * mi
+                C10 += x1i * mi
+            else:
+                C01 += x0i * mi
+                C11 += x1i * mi
+    return -np.arctan2(C01 - C10, C00 + C11)
+
+
+@njit(cache=True, error_model="numpy")
 def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
     """The largest :func:`inner_bound` over the schedule (each kept segment, nearest its kink circle
-    first; each twist; reflection, then rotation), stopping as soon as one reaches ``target``.
+    first; the aligned twists of :func:`_aligned_twist`, then a grid of twists and a golden-section
+    refinement of its best), stopping as soon as one reaches ``target``.
 
     Returns ``(lower, g0, g1, g2)``: the bound and the direction of its inner body's minimum."""
     lower = -np.inf
@@ -868,6 +914,14 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
     step = 2.0 * np.pi / TWISTS
     for pass_ in range(2 if k == 2 else 1):
         keep = first if pass_ == 0 else 1 - first
+        # first the twists closest to M to second order (rotation, then reflection), then the grid
+        for reflect in (False, True):
+            twist = _aligned_twist(L, u0, u1, u2, reflect, work[0:3])
+            lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work)
+            if lo > lower:
+                lower, g0, g1, g2 = lo, q0, q1, q2
+                if lower >= target:
+                    return lower, g0, g1, g2
         top = -np.inf
         top_twist = 0.0
         top_reflect = True
