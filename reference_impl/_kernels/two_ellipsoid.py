@@ -7,9 +7,10 @@ Separated pairs (:func:`separated_solve`): a convex problem, certified by the du
 and touching pairs (:func:`penetrating_solve`): the walk from the best of a few starts, certified
 by :func:`inner_bound`, the exact global minimum of an inner one-ellipsoid body that touches ``M``
 at the final direction (a schedule of such bodies, twisted about the touching direction).
-:func:`certified_solve` picks the order from the centre line. Both also ask the witness residual ``|x - H(u) u|`` to be within the
-tolerance. Rows that do not certify are left to the exhaustive search (:mod:`support`); the
-derivations are in ``docs/kernels.md``. All code is scalar apart from the callers' work arrays.
+:func:`certified_solve` picks the order of the two from the cheap starts. Both also ask the witness
+residual ``|x - H(u) u|`` to be within the tolerance. Rows that do not certify are left to the
+exhaustive search (:mod:`support`); the derivations are in ``docs/kernels.md``. All code is scalar
+apart from the callers' work arrays.
 """
 
 from __future__ import annotations
@@ -483,8 +484,8 @@ WORK_ROWS = 22
 
 @njit(cache=True, error_model="numpy")
 def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, normal, work):
-    """Row ``i`` of a packed two-ellipsoid batch through :func:`certified_solve`; returns whether it certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and
-    ``normal[i]`` are written, else nothing).
+    """Row ``i`` of a packed two-ellipsoid batch through :func:`certified_solve`; returns whether it
+    certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and ``normal[i]`` are written, else nothing).
 
     ``work`` has shape (``WORK_ROWS``, 3). The witness points are the bodies' support points in
     ``+-normal`` with each segment at its multiplier, so ``pa - pb`` is the certificate's point of ``M``.
