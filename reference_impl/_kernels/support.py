@@ -306,6 +306,8 @@ def minimize_two_ellipsoids(c, r, R, D, S, k, ubest):
     hmin : float
     """
     L, scale = _two_ellipsoid_data(c, r, R, D, S, k)
+    if not _finite(L, scale):
+        return _no_answer(ubest)
     work = np.empty((12, 3))
     path, h = certified_solve(c, r, L, S, k, CERTIFICATE_TOL * scale, ubest, work)
     if path != 0:
@@ -335,7 +337,31 @@ def search_two_ellipsoids(c, r, R, D, S, k, ubest, start):
     whatever the pair (same arguments, and ``start`` (3,), a direction to consider first, e.g. where
     the fast path's walk ended; zero for none)."""
     L, scale = _two_ellipsoid_data(c, r, R, D, S, k)
+    if not _finite(L, scale):
+        return _no_answer(ubest)
     return _search(c, r, R, L, S, k, scale, ubest, start)
+
+
+@njit(cache=True)
+def _finite(L, scale):
+    """Whether the problem is finite (``scale`` sums every other input, so it is NaN or inf otherwise)."""
+    if not abs(scale) < np.inf:
+        return False
+    for e in range(2):
+        for i in range(3):
+            for a in range(3):
+                if not abs(L[e, i, a]) < np.inf:
+                    return False
+    return True
+
+
+@njit(cache=True)
+def _no_answer(ubest):
+    """NaN for a non-finite problem, direction included: the caller names the offending row; the
+    searches' divisions never see such input."""
+    for i in range(3):
+        ubest[i] = np.nan
+    return np.nan
 
 
 @njit(cache=True)

@@ -601,6 +601,26 @@ def _jacobi3(A, V):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _touching_axes(L, u0, u1, u2):
+    """``a = L_1^T u / |L_1^T u|`` and ``b = L_0^T u / |L_0^T u|``, the directions an inner body's ``Q``
+    must map onto each other to touch ``M`` at ``u``: returns ``(a0, a1, a2, b0, b1, b2)``."""
+    y0, y1, y2 = 0.0, 0.0, 0.0
+    z0, z1, z2 = 0.0, 0.0, 0.0
+    for m in range(3):
+        ym = L[0, 0, m] * u0 + L[0, 1, m] * u1 + L[0, 2, m] * u2
+        zm = L[1, 0, m] * u0 + L[1, 1, m] * u1 + L[1, 2, m] * u2
+        if m == 0:
+            y0, z0 = ym, zm
+        elif m == 1:
+            y1, z1 = ym, zm
+        else:
+            y2, z2 = ym, zm
+    b0, b1, b2 = _unit(y0, y1, y2)
+    a0, a1, a2 = _unit(z0, z1, z2)
+    return a0, a1, a2, b0, b1, b2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _base_map(a0, a1, a2, b0, b1, b2, reflect, Q):
     """An orthogonal ``Q`` (3, 3) with ``Q a = b``, written to ``Q``: the Householder reflection of ``a - b``
     (``reflect``), else the rotation about ``a x b`` (through ``pi`` about an axis perpendicular to ``b``
@@ -679,19 +699,7 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work)
     LG = work[0:3]
     V = work[3:6]
     A = work[6:9]
-    y0, y1, y2 = 0.0, 0.0, 0.0
-    z0, z1, z2 = 0.0, 0.0, 0.0
-    for m in range(3):
-        ym = L[0, 0, m] * u0 + L[0, 1, m] * u1 + L[0, 2, m] * u2
-        zm = L[1, 0, m] * u0 + L[1, 1, m] * u1 + L[1, 2, m] * u2
-        if m == 0:
-            y0, z0 = ym, zm
-        elif m == 1:
-            y1, z1 = ym, zm
-        else:
-            y2, z2 = ym, zm
-    b0, b1, b2 = _unit(y0, y1, y2)
-    a0, a1, a2 = _unit(z0, z1, z2)
+    a0, a1, a2, b0, b1, b2 = _touching_axes(L, u0, u1, u2)
     _base_map(a0, a1, a2, b0, b1, b2, reflect, A)
     # Q = R_b(twist) Q_0 = cos Q_0 + sin [b]_x Q_0 + (1 - cos) b (b^T Q_0), into V
     ct, st = np.cos(twist), np.sin(twist)
@@ -857,19 +865,7 @@ def _aligned_twist(L, u0, u1, u2, reflect, Q):
     ``Y = L_1 Q^T E = M Rot(-twist)`` with ``M = L_1 Q_0^T E``: a two-dimensional Procrustes problem,
     ``twist = -atan2(C_01 - C_10, C_00 + C_11)`` for ``C = X^T M``. ``Q`` (3, 3) is work space.
     """
-    y0, y1, y2 = 0.0, 0.0, 0.0
-    z0, z1, z2 = 0.0, 0.0, 0.0
-    for m in range(3):
-        ym = L[0, 0, m] * u0 + L[0, 1, m] * u1 + L[0, 2, m] * u2
-        zm = L[1, 0, m] * u0 + L[1, 1, m] * u1 + L[1, 2, m] * u2
-        if m == 0:
-            y0, z0 = ym, zm
-        elif m == 1:
-            y1, z1 = ym, zm
-        else:
-            y2, z2 = ym, zm
-    b0, b1, b2 = _unit(y0, y1, y2)
-    a0, a1, a2 = _unit(z0, z1, z2)
+    a0, a1, a2, b0, b1, b2 = _touching_axes(L, u0, u1, u2)
     _base_map(a0, a1, a2, b0, b1, b2, reflect, Q)
     e0, e1, e2 = perpendicular_unit(b0, b1, b2)
     f0, f1, f2 = b1 * e2 - b2 * e1, b2 * e0 - b0 * e2, b0 * e1 - b1 * e0
@@ -913,11 +909,14 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
         if f1 < f0:
             first = 1
     step = 2.0 * np.pi / TWISTS
+    # the twists closest to M to second order (rotation, reflection) do not depend on the kept segment
+    aligned_rotation = _aligned_twist(L, u0, u1, u2, False, work[0:3])
+    aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
     for pass_ in range(2 if k == 2 else 1):
         keep = first if pass_ == 0 else 1 - first
-        # first the twists closest to M to second order (rotation, then reflection), then the grid
+        # first the aligned twists, then the grid
         for reflect in (False, True):
-            twist = _aligned_twist(L, u0, u1, u2, reflect, work[0:3])
+            twist = aligned_reflection if reflect else aligned_rotation
             lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work)
             if lo > lower:
                 lower, g0, g1, g2 = lo, q0, q1, q2
