@@ -113,7 +113,7 @@ def test_local_cap_holds_on_every_sample_of_the_cap(k):
 @pytest.mark.parametrize("k", [0, 1, 2])
 def test_the_cap_changes_no_certified_minimum(k):
     """Branch and bound with and without the cap reach the same minimum (within the tolerance)."""
-    from reference_impl._kernels.branch_bound import branch_and_bound
+    from reference_impl._kernels.branch_bound import CERTIFIED, branch_and_bound
     from reference_impl._kernels.support import local_cap
 
     rng = np.random.default_rng(20 + k)
@@ -121,7 +121,8 @@ def test_the_cap_changes_no_certified_minimum(k):
         c, r, L, S, u, best = _local_minimum(rng, k)
         tol = 1e-12 * (np.abs(c).sum() + r + np.abs(L).sum() + np.abs(S).sum())
         cap = local_cap(c, r, L, 2, S, k, u, tol)
-        plain, ok0, _n0 = branch_and_bound(c, r, L, 2, S, k, best, u.copy(), tol, u.copy(), 0.0)
-        capped, ok1, _n1 = branch_and_bound(c, r, L, 2, S, k, best, u.copy(), tol, u.copy(), cap)
-        assert ok0 and ok1
+        plain, ok0, _n0 = branch_and_bound(c, r, L, 2, S, k, best, u.copy(), tol, u[None].copy(), np.zeros(1), -np.inf)
+        capped, ok1, _n1 = branch_and_bound(c, r, L, 2, S, k, best, u.copy(), tol, u[None].copy(), np.array([cap]),
+                                            -np.inf)
+        assert ok0 == CERTIFIED and ok1 == CERTIFIED
         assert abs(plain - capped) <= tol, (plain, capped, cap)

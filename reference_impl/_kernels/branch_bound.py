@@ -24,6 +24,11 @@ MIN_SIZE = tol.cell_size
 MAX_CELLS = 50_000
 #: Open cells held at most.
 HEAP_CAPACITY = 1 << 15
+#: How :func:`branch_and_bound` ended: the minimum proven, the cell budget spent, or stopped early
+#: because the best value fell below the caller's threshold.
+CERTIFIED = 1
+OUT_OF_CELLS = 0
+STOPPED = 2
 #: Slack of the cap and half-space feasibility tests (relative chord, absolute sine).
 CHORD_SLACK = tol.chord_slack
 PLANE_SLACK = tol.plane_slack
@@ -90,11 +95,22 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k, scratch):
     cr = np.cos(rho)
     sr = np.sin(rho)
     npts = 0
+    # a segment whose kink circle misses the cap has one sign on all of it: only the sign patterns
+    # that agree with those can reach the minimum (``fixed``: such segments' bits; ``negative``: the
+    # bits of those negative there)
+    fixed = 0
+    negative = 0
+    miss = np.sin(min(rho * (1.0 + CHORD_SLACK) + 1e-15, 0.5 * np.pi))
     for j in range(k):
         sn = norm3(S[j])
         sh0, sh1, sh2 = S[j, 0] / sn, S[j, 1] / sn, S[j, 2] / sn
         Sh[j, 0], Sh[j, 1], Sh[j, 2] = sh0, sh1, sh2
         us = u0[0] * sh0 + u0[1] * sh1 + u0[2] * sh2
+        if abs(us) > miss:
+            fixed |= 1 << j
+            if us < 0.0:
+                negative |= 1 << j
+            continue
         e0, e1, e2 = u0[0] - us * sh0, u0[1] - us * sh1, u0[2] - us * sh2
         pn = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         if pn <= 0.0:
@@ -115,7 +131,7 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k, scratch):
         for side in (-1.0, 1.0):
             P[npts, 0], P[npts, 1], P[npts, 2] = cg * e0 + side * sg * f0, cg * e1 + side * sg * f1, cg * e2 + side * sg * f2
             npts += 1
-    if k == 2:
+    if k == 2 and fixed == 0:
         # the two great circles meet at +-(s_0 x s_1)
         x0 = S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]
         x1 = S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]
@@ -127,6 +143,8 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k, scratch):
                 npts += 1
     lb = np.inf
     for mask in range(1 << k):
+        if mask & fixed != negative:
+            continue
         for i in range(3):
             v[i] = w[i]
         for j in range(k):
@@ -222,11 +240,14 @@ def _probe(u, c, r, L, ne, S, k, best, ubest, margin):
 
 
 @njit(cache=True)
-def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centre, cap):
+def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, stop_below):
     """Lower ``best`` to within ``tol`` of ``min_{|u| = 1} H(u)``; ``ubest`` follows.
 
-    Cells inside the cap of angular radius ``cap`` around ``cap_centre`` are skipped: the caller has
-    proven ``H >= best - tol`` there (:func:`support.local_cap`; ``cap = 0``: no cap).
+    Cells inside a cap (angular radius ``caps[q]`` around ``cap_centres[q]``) are skipped: the caller
+    has proven ``H >= best - tol`` there (:func:`support.local_cap`; a radius of 0: no cap). The search
+    stops early once ``best`` falls below ``stop_below``: the caller can then polish the new basin's
+    minimum and start again with a cap there too, instead of splitting that neighbourhood down to the
+    tolerance (``-inf``: never).
 
     Parameters
     ----------
@@ -238,15 +259,17 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centre, cap):
         Its direction, updated in place.
     tol : float
         Absolute tolerance of the certificate.
-    cap_centre : array, shape (3,)
-    cap : float
-        Angular radius (rad).
+    cap_centres : array, shape (m, 3)
+    caps : array, shape (m,)
+        Angular radii (rad).
+    stop_below : float
 
     Returns
     -------
     best : float
-    certified : bool
-        False if the cell budget ran out (the value is then the best found, not proven).
+    status : int
+        ``CERTIFIED``; ``OUT_OF_CELLS`` if the cell budget ran out, or ``STOPPED`` below ``stop_below``
+        (either way the value is the best found, not proven).
     examined : int
         Cells examined.
     """
@@ -260,11 +283,13 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centre, cap):
         for a in range(START_CELLS):
             for b in range(START_CELLS):
                 lb, best = _examine(face, -1.0 + a * step, -1.0 + b * step, step, c, r, L, ne, S, k, best,
-                                    ubest, tol, scratch, cap_centre, cap)
+                                    ubest, tol, scratch, cap_centres, caps)
                 examined += 1
+                if best < stop_below:
+                    return best, STOPPED, examined
                 n = _heap_push(heap, cells, n, lb, face, -1.0 + a * step, -1.0 + b * step, step)
     # Best first: the cell of least bound is split until no cell can beat the best by tol.
-    certified = True
+    status = CERTIFIED
     while n > 0:
         lb = heap[0]
         if lb >= best - tol:
@@ -274,30 +299,33 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centre, cap):
         if size < MIN_SIZE:
             continue  # resolved below what the bound can tell; the polish takes over
         if examined + 4 > MAX_CELLS or n + 4 > HEAP_CAPACITY:
-            certified = False
+            status = OUT_OF_CELLS
             break
         half = 0.5 * size
         for cs in (0.0, 1.0):
             for ct in (0.0, 1.0):
                 clb, best = _examine(face, s0 + cs * half, t0 + ct * half, half, c, r, L, ne, S, k, best,
-                                     ubest, tol, scratch, cap_centre, cap)
+                                     ubest, tol, scratch, cap_centres, caps)
                 examined += 1
+                if best < stop_below:
+                    return best, STOPPED, examined
                 if clb < best - tol:
                     n = _heap_push(heap, cells, n, clb, face, s0 + cs * half, t0 + ct * half, half)
-    return best, certified, examined
+    return best, status, examined
 
 
 @njit(cache=True)
-def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centre, cap):
+def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centres, caps):
     """Bound a cell and, unless the bound discards it, probe it (its centre and the nearest points of
     the kink circles through it).
 
-    Returns ``(lower_bound, best)``; the bound is ``inf`` for a cell inside the proven cap."""
+    Returns ``(lower_bound, best)``; the bound is ``inf`` for a cell inside a proven cap."""
     centre = scratch[16]
     probe = scratch[17]
     rho = _cell_cap(face, s0, t0, size, centre, probe)
-    if cap > 0.0 and np.arccos(min(1.0, dot3(centre, cap_centre))) + rho <= cap * (1.0 - 1e-9):
-        return np.inf, best
+    for q in range(caps.shape[0]):
+        if caps[q] > 0.0 and np.arccos(min(1.0, dot3(centre, cap_centres[q]))) + rho <= caps[q] * (1.0 - 1e-9):
+            return np.inf, best
     lb = cell_lower_bound(centre, rho, c, r, L, ne, S, k, scratch)
     if lb >= best - tol:
         return lb, best  # discarded: no point of it can lower the best by more than tol, so no probe

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from ..tolerance import tol
-from .branch_bound import branch_and_bound
+from .branch_bound import STOPPED, branch_and_bound
 from .h_value import support_value
 from .two_ellipsoid import certified_solve
 from .vec import cross3, dot3, norm3
@@ -383,15 +383,28 @@ def _search(c, r, R, L, S, k, scale, ubest, start):
         best = _kink_points(c, r, L, 2, S, k, best, ubest)
     best = _polish(c, r, L, 2, S, k, best, ubest)
     # The starts are heuristics when the bodies penetrate: certify the global minimum, then polish
-    # the direction in its basin (the certificate gets the value, Newton the last bits).
-    cap_centre = ubest.copy()
-    cap = local_cap(c, r, L, 2, S, k, cap_centre, CERTIFICATE_TOL * scale)
-    best, _certified, _examined = branch_and_bound(c, r, L, 2, S, k, best, ubest, CERTIFICATE_TOL * scale,
-                                                   cap_centre, cap)
-    best = _polish(c, r, L, 2, S, k, best, ubest)
+    # the direction in its basin (the certificate gets the value, Newton the last bits). Where the
+    # search finds a lower basin, it starts again with a cap around that basin's polished minimum too
+    # (the earlier caps stay proven: they bound H below by a higher value).
+    atol = CERTIFICATE_TOL * scale
+    centres = np.empty((MAX_CAPS, 3))
+    caps = np.zeros(MAX_CAPS)
+    for m in range(MAX_CAPS):
+        centres[m] = ubest
+        caps[m] = local_cap(c, r, L, 2, S, k, centres[m], atol)
+        stop_below = best - NEW_BASIN * scale if m + 1 < MAX_CAPS else -np.inf
+        best, status, _examined = branch_and_bound(c, r, L, 2, S, k, best, ubest, atol, centres[:m + 1],
+                                                   caps[:m + 1], stop_below)
+        best = _polish(c, r, L, 2, S, k, best, ubest)
+        if status != STOPPED:
+            break
     return _settle(c, r, L, 2, S, k, best, ubest, 8e-16 * scale)
 
 
+#: Caps the exhaustive search proves at most (one per basin it finds), and the drop of the best value
+#: (relative to the size of the pair) that counts as a new basin.
+MAX_CAPS = 4
+NEW_BASIN = 1e-9
 #: Bound of the third derivative of the Euclidean norm along unit directions at unit distance,
 #: ``max |d^3 |y| / dt^3| = 2 / sqrt(3) |d|^3 / |y|^2``.
 NORM_THIRD = 1.1547005383792517
