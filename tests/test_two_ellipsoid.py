@@ -205,7 +205,7 @@ def test_subnormal_half_length_is_no_segment_for_the_witnesses():
         assert np.linalg.norm(res.point_b - res.point_a - res.distance * res.normal) <= 1e-15
 
 
-PATHS = ("exhaustive", "separated", "penetrating")
+PATHS = ("exhaustive", "separated", "penetrating", "two halves")
 
 
 def paths(A, B) -> np.ndarray:
@@ -251,7 +251,7 @@ def test_penetrating_path_agrees_with_the_search(kinds):
     for name, (A0, B0) in _pairs_under_test(kinds, rng).items():
         for A, B, label in ((A0, B0, name), (B0, A0, name + " (B, A)")):
             path = paths(A, B)
-            rows = np.nonzero(path == 2)[0]
+            rows = np.nonzero(path >= 2)[0]
             used += len(rows)
             if not len(rows):
                 continue

@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from ..tolerance import tol
+from .eigen3 import eigh3
 from .one_ellipsoid import EPS, GAP_TOL, exhaustive_solve, fast_solve
 from .segments import perpendicular_unit
 
@@ -565,39 +566,12 @@ TWIST_REFINE = 8
 GOLDEN = 0.6180339887498949
 #: Local solves (from the best start, then from the minimiser of a failed bound) before giving up.
 MAX_DEEP_TRIES = 3
-#: Sweeps of the cyclic Jacobi eigen-solver of a 3 x 3 matrix (it converges quadratically: 5-6 do).
-JACOBI_SWEEPS = 12
-
-
-@njit(cache=True, error_model="numpy")
-def _jacobi3(A, V):
-    """Eigen-decomposition of the symmetric 3 x 3 ``A`` in place: ``A`` ends diagonal (its eigenvalues),
-    ``V`` (3, 3) receives the eigenvectors as columns (cyclic Jacobi rotations)."""
-    for i in range(3):
-        for j in range(3):
-            V[i, j] = 1.0 if i == j else 0.0
-    for _ in range(JACOBI_SWEEPS):
-        off = A[0, 1] * A[0, 1] + A[0, 2] * A[0, 2] + A[1, 2] * A[1, 2]
-        diag = A[0, 0] * A[0, 0] + A[1, 1] * A[1, 1] + A[2, 2] * A[2, 2]
-        if not off > 1e-36 * diag:
-            break
-        for p, q in ((0, 1), (0, 2), (1, 2)):
-            apq = A[p, q]
-            if apq == 0.0:
-                continue
-            theta = (A[q, q] - A[p, p]) / (2.0 * apq)
-            t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
-            cs = 1.0 / np.sqrt(t * t + 1.0)
-            sn = t * cs
-            for m in range(3):
-                amp, amq = A[m, p], A[m, q]
-                A[m, p], A[m, q] = cs * amp - sn * amq, sn * amp + cs * amq
-            for m in range(3):
-                apm, aqm = A[p, m], A[q, m]
-                A[p, m], A[q, m] = cs * apm - sn * aqm, sn * apm + cs * aqm
-            for m in range(3):
-                vmp, vmq = V[m, p], V[m, q]
-                V[m, p], V[m, q] = cs * vmp - sn * vmq, sn * vmp + cs * vmq
+#: Which certificate :func:`penetrating_solve` found.
+REFUSED = 0
+ONE_BODY = 1
+TWO_HALVES = 2
+#: Two stationary points closer than this (chord) are one basin's minimum (no half-sphere certificate).
+SAME_BASIN = 1e-6
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -659,7 +633,7 @@ def _base_map(a0, a1, a2, b0, b1, b2, reflect, Q):
 
 
 @njit(cache=True, error_model="numpy")
-def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work):
+def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, hz, target, work):
     """A lower bound of ``min H`` that is tight at the direction ``u``, and the direction of its minimum.
 
     For any orthogonal ``Q`` and unit ``b``, ``|L_0^T v| + |L_1^T v| + |s . v| >= |(L_0 + L_1 Q^T + s b^T)^T v|``
@@ -687,12 +661,22 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work)
         The segment kept exact (``-1``: none).
     xi0, xi1 : float
         The multipliers of segments 0 and 1 on their kink circles at ``u`` (``nan``: off its circle).
+    hx, hy, hz : float
+        ``h = lam n``: bound ``H`` only on the half of the sphere ``n . v >= 0``, by
+        ``G + lam (|n . v| - n . v)``, which is ``G`` there and, for ``lam`` above the Lipschitz constant
+        of ``G``, has its minimum there (zero: the whole sphere). Only with ``keep = -1``: ``h`` takes the
+        kept segment's place.
+    target : float
+        The value the caller needs: a body whose fast solve (uncertified) ends below it is not solved
+        exactly.
     work : array, shape (9, 3)
 
     Returns
     -------
     lower : float
-        ``min G`` less a bound of the eigen-decomposition's error (``-inf`` when degenerate).
+        ``min G`` (over the half of the sphere, with ``h``) less a bound of the eigen-decomposition's
+        error (``-inf`` when degenerate): a proven lower bound of ``min H`` when it reaches ``target``;
+        below it, possibly the value at the fast solve's end instead.
     g0, g1, g2 : float
         The direction of ``min G``.
     """
@@ -712,7 +696,7 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work)
     for i in range(3):
         for m in range(3):
             LG[i, m] = L[0, i, m] + L[1, i, 0] * V[m, 0] + L[1, i, 1] * V[m, 1] + L[1, i, 2] * V[m, 2]
-    cx, cy, cz = c[0], c[1], c[2]
+    cx, cy, cz = c[0] - hx, c[1] - hy, c[2] - hz
     for j in range(k):
         if j == keep:
             continue
@@ -728,16 +712,7 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work)
     for i in range(3):
         for j in range(3):
             A[i, j] = LG[i, 0] * LG[j, 0] + LG[i, 1] * LG[j, 1] + LG[i, 2] * LG[j, 2]
-    for i in range(3):
-        for j in range(3):
-            LG[i, j] = A[i, j]  # keep A: the residual of the decomposition is measured against it
-    _jacobi3(A, V)
-    lam0, lam1, lam2 = A[0, 0], A[1, 1], A[2, 2]
-    resid = 0.0
-    for i in range(3):
-        for j in range(3):
-            e = V[i, 0] * lam0 * V[j, 0] + V[i, 1] * lam1 * V[j, 1] + V[i, 2] * lam2 * V[j, 2] - LG[i, j]
-            resid += e * e
+    lam0, lam1, lam2, resid = eigh3(A, V, LG)
     dmin2 = min(lam0, lam1, lam2)
     if not dmin2 > 0.0:
         return -np.inf, u0, u1, u2
@@ -747,20 +722,23 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work)
     cx = V[0, 0] * wx + V[1, 0] * wy + V[2, 0] * wz
     cy = V[0, 1] * wx + V[1, 1] * wy + V[2, 1] * wz
     cz = V[0, 2] * wx + V[1, 2] * wy + V[2, 2] * wz
-    sx, sy, sz = 0.0, 0.0, 0.0
+    kx, ky, kz = hx, hy, hz
     if keep >= 0:
-        sx = V[0, 0] * S[keep, 0] + V[1, 0] * S[keep, 1] + V[2, 0] * S[keep, 2]
-        sy = V[0, 1] * S[keep, 0] + V[1, 1] * S[keep, 1] + V[2, 1] * S[keep, 2]
-        sz = V[0, 2] * S[keep, 0] + V[1, 2] * S[keep, 1] + V[2, 2] * S[keep, 2]
+        kx, ky, kz = S[keep, 0], S[keep, 1], S[keep, 2]
+    sx = V[0, 0] * kx + V[1, 0] * ky + V[2, 0] * kz
+    sy = V[0, 1] * kx + V[1, 1] * ky + V[2, 1] * kz
+    sz = V[0, 2] * kx + V[1, 2] * ky + V[2, 2] * kz
     ok, hv, v0, v1, v2, _x1, _x2 = fast_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
     slack = GAP_TOL
-    if not ok:
+    # an uncertified fast solve below the target has already ruled this body out (min G <= hv):
+    # the exhaustive solve is only worth its cost where it could certify
+    if not ok and hv >= target:
         hv, v0, v1, v2, _x1, _x2 = exhaustive_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
         slack = 0.0
     size = r + np.sqrt(cx * cx + cy * cy + cz * cz) + d0 + d1 + d2 + np.sqrt(sx * sx + sy * sy + sz * sz)
     # | |L'^T v| - |L_G^T v| | <= |A' - A| / (|L'^T v| + |L_G^T v|) for the computed decomposition L'
     # and 16 ulps of size for the rounding of Q's orthogonality and of the sums
-    lower = hv - slack * size - np.sqrt(resid) / np.sqrt(dmin2) - 16.0 * EPS * size
+    lower = hv - slack * size - resid / np.sqrt(dmin2) - 16.0 * EPS * size
     g0 = V[0, 0] * v0 + V[0, 1] * v1 + V[0, 2] * v2
     g1 = V[1, 0] * v0 + V[1, 1] * v1 + V[1, 2] * v2
     g2 = V[2, 0] * v0 + V[2, 1] * v1 + V[2, 2] * v2
@@ -806,7 +784,10 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
     The best of the cheap starts (the centre line, the ellipsoids' axes, the kink points) is walked to
     a stationary point ``u`` of ``H`` (:func:`_walk`, exact Newton); it is accepted when the witness
     residual is below ``tol`` and :func:`inner_bound` proves ``min H >= H(u) - tol``. A failed bound
-    whose own minimiser is lower restarts the walk there.
+    whose own minimiser is lower restarts the walk there. Otherwise the walk from that minimiser finds
+    a second basin's minimum ``v`` (or comes back to ``u``), and :func:`_two_halves` tries one inner body
+    per half of the sphere, split between ``u`` and ``v``: a pair whose ``H`` has two basins of nearly
+    equal depth needs that, since a body tight at ``u`` cannot also reach up to ``H`` near ``v``.
 
     Parameters
     ----------
@@ -819,7 +800,8 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
 
     Returns
     -------
-    certified : bool
+    certificate : int
+        ``ONE_BODY`` or ``TWO_HALVES`` (which certificate holds), ``REFUSED`` when neither does.
     h : float
         ``min H`` (``-distance``) when certified, else the value at ``u_out``.
 
@@ -828,32 +810,78 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
     """
     u_out[0], u_out[1], u_out[2] = s0, s1, s2
     if not best < np.inf:
-        return False, best
+        return REFUSED, best
     for _ in range(MAX_DEEP_TRIES):
-        done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, s0, s1, s2, np.bool_(True), work)
+        done, u0, u1, u2, h, witness, xi0, xi1 = _stationary(c, r, L, S, k, tol, s0, s1, s2, work)
         if not done:
             u_out[0], u_out[1], u_out[2] = s0, s1, s2
-            return False, _h(c, r, L, S, k, s0, s1, s2)
+            return REFUSED, _h(c, r, L, S, k, s0, s1, s2)
         u_out[0], u_out[1], u_out[2] = u0, u1, u2
-        # segments on their kink circle at u (the walk's multiplier is not nan there)
-        on0 = k >= 1 and work[2, 0] == work[2, 0]
-        on1 = k == 2 and (work[2, 0] == work[2, 0] if ke < k else work[2, 1] == work[2, 1])
-        h, witness, _xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
         if not witness <= tol or h < -tol:
-            return False, h  # h < 0: the bodies are apart after all, which the separated path certifies
-        xi0 = work[2, 0] if on0 else np.nan
-        xi1 = work[2, 1] if on1 else np.nan
-        lower, g0, g1, g2 = _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, h - tol, work[3:12])
+            return REFUSED, h  # h < 0: the bodies are apart after all, which the separated path certifies
+        lower, g0, g1, g2 = _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, h - tol, 0.0, 0.0, 0.0,
+                                              work[3:12])
         if lower >= h - tol:
-            u_out[0], u_out[1], u_out[2] = u0, u1, u2
-            return True, h
+            return ONE_BODY, h
         gn = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
         if not gn > 0.0:
-            return False, h
+            return REFUSED, h
         s0, s1, s2 = g0 / gn, g1 / gn, g2 / gn
-        if not _h(c, r, L, S, k, s0, s1, s2) < h - tol:
-            return False, h
-    return False, _h(c, r, L, S, k, u_out[0], u_out[1], u_out[2])
+        if _h(c, r, L, S, k, s0, s1, s2) < h - tol:
+            continue
+        # H is not lower where the inner body is too thin: often a second basin of H is there, and
+        # each basin's inner body holds on its own half of the sphere
+        t0, t1 = work[2, 0], work[2, 1]  # u's multipliers, which the witness points read
+        done, v0, v1, v2, hv, _witness, yi0, yi1 = _stationary(c, r, L, S, k, tol, s0, s1, s2, work)
+        if done and hv < h - tol:
+            s0, s1, s2 = v0, v1, v2
+            continue
+        certified = done and _two_halves(c, r, L, S, k, u0, u1, u2, xi0, xi1, v0, v1, v2, yi0, yi1, h - tol,
+                                         work[3:12])
+        work[2, 0], work[2, 1] = t0, t1
+        return TWO_HALVES if certified else REFUSED, h
+    return REFUSED, _h(c, r, L, S, k, u_out[0], u_out[1], u_out[2])
+
+
+@njit(cache=True, error_model="numpy")
+def _stationary(c, r, L, S, k, tol, s0, s1, s2, work):
+    """:func:`_walk` (exact Newton) from ``s`` and :func:`_certificate` at its end: returns ``(done, u0,
+    u1, u2, H(u), witness, xi0, xi1)``, ``xi_j`` the multiplier of segment ``j`` if it ends on its kink
+    circle, else ``nan``; ``work[2, :k]`` holds the clamped multipliers on return."""
+    done, u0, u1, u2, ke, sgm = _walk(c, r, L, S, k, tol, s0, s1, s2, np.bool_(True), work)
+    if not done:
+        return False, u0, u1, u2, np.inf, np.inf, np.nan, np.nan
+    # segments on their kink circle at u (the walk's multiplier is not nan there)
+    on0 = k >= 1 and work[2, 0] == work[2, 0]
+    on1 = k == 2 and (work[2, 0] == work[2, 0] if ke < k else work[2, 1] == work[2, 1])
+    h, witness, _xn = _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work)
+    xi0 = work[2, 0] if on0 else np.nan
+    xi1 = work[2, 1] if on1 else np.nan
+    return True, u0, u1, u2, h, witness, xi0, xi1
+
+
+@njit(cache=True, error_model="numpy")
+def _two_halves(c, r, L, S, k, u0, u1, u2, xi0, xi1, v0, v1, v2, yi0, yi1, target, work):
+    """Whether ``H >= target`` on the whole sphere, from two inner bodies: the one tight at ``u`` on the
+    half ``n . w >= 0`` and the one tight at ``v`` on the other, ``n = u - v`` (the bisecting plane of two
+    basins' minima; :func:`inner_bound` with a half-space, ``lam`` twice a Lipschitz constant of ``H``)."""
+    n0, n1, n2 = u0 - v0, u1 - v1, u2 - v2
+    nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    if not nn > SAME_BASIN:
+        return False
+    size = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]) + abs(r)
+    for e in range(2):
+        for m in range(3):
+            size += np.sqrt(L[e, 0, m] * L[e, 0, m] + L[e, 1, m] * L[e, 1, m] + L[e, 2, m] * L[e, 2, m])
+    for j in range(k):
+        size += np.sqrt(S[j, 0] * S[j, 0] + S[j, 1] * S[j, 1] + S[j, 2] * S[j, 2])
+    lam = 2.0 * size / nn
+    hx, hy, hz = lam * n0, lam * n1, lam * n2
+    lower, _g0, _g1, _g2 = _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work)
+    if not lower >= target:
+        return False
+    lower, _g0, _g1, _g2 = _best_inner_bound(c, r, L, S, k, v0, v1, v2, yi0, yi1, target, -hx, -hy, -hz, work)
+    return lower >= target
 
 
 @njit(cache=True, error_model="numpy")
@@ -890,18 +918,20 @@ def _aligned_twist(L, u0, u1, u2, reflect, Q):
 
 
 @njit(cache=True, error_model="numpy")
-def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
+def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work):
     """The largest :func:`inner_bound` over the schedule (each kept segment, nearest its kink circle
     first; the aligned twists of :func:`_aligned_twist`, then a grid of twists and a golden-section
-    refinement of its best), stopping as soon as one reaches ``target``.
+    refinement of its best), stopping as soon as one reaches ``target``. With a half-space ``h`` (see
+    :func:`inner_bound`) every segment is folded.
 
     Returns ``(lower, g0, g1, g2)``: the bound and the direction of its inner body's minimum."""
     lower = -np.inf
     g0, g1, g2 = u0, u1, u2
+    half = hx != 0.0 or hy != 0.0 or hz != 0.0
     first = -1
-    if k >= 1:
+    if k >= 1 and not half:
         first = 0
-    if k == 2:
+    if k == 2 and not half:
         n0 = np.sqrt(S[0, 0] * S[0, 0] + S[0, 1] * S[0, 1] + S[0, 2] * S[0, 2])
         n1 = np.sqrt(S[1, 0] * S[1, 0] + S[1, 1] * S[1, 1] + S[1, 2] * S[1, 2])
         f0 = abs(S[0, 0] * u0 + S[0, 1] * u1 + S[0, 2] * u2) / n0
@@ -912,12 +942,13 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
     # the twists closest to M to second order (rotation, reflection) do not depend on the kept segment
     aligned_rotation = _aligned_twist(L, u0, u1, u2, False, work[0:3])
     aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
-    for pass_ in range(2 if k == 2 else 1):
+    for pass_ in range(2 if first >= 0 and k == 2 else 1):
         keep = first if pass_ == 0 else 1 - first
         # first the aligned twists, then the grid
         for reflect in (False, True):
             twist = aligned_reflection if reflect else aligned_rotation
-            lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, work)
+            lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep,
+                                         xi0, xi1, hx, hy, hz, target, work)
             if lo > lower:
                 lower, g0, g1, g2 = lo, q0, q1, q2
                 if lower >= target:
@@ -927,7 +958,8 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
         top_reflect = True
         for t in range(TWISTS):
             for reflect in (True, False):
-                lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, t * step, reflect, keep, xi0, xi1, work)
+                lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, t * step, reflect, keep,
+                                             xi0, xi1, hx, hy, hz, target, work)
                 if lo > top:
                     top, top_twist, top_reflect = lo, t * step, reflect
                 if lo > lower:
@@ -938,8 +970,10 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
         lo_t, hi_t = top_twist - step, top_twist + step
         x1 = hi_t - GOLDEN * (hi_t - lo_t)
         x2 = lo_t + GOLDEN * (hi_t - lo_t)
-        f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep, xi0, xi1, work)
-        f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep, xi0, xi1, work)
+        f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep,
+                                     xi0, xi1, hx, hy, hz, target, work)
+        f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep,
+                                     xi0, xi1, hx, hy, hz, target, work)
         for _ in range(TWIST_REFINE):
             if f1 > lower:
                 lower, g0, g1, g2 = f1, p0, p1, p2
@@ -950,11 +984,13 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, work):
             if f1 >= f2:
                 hi_t, x2, f2, r0, r1, r2 = x2, x1, f1, p0, p1, p2
                 x1 = hi_t - GOLDEN * (hi_t - lo_t)
-                f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep, xi0, xi1, work)
+                f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep,
+                                             xi0, xi1, hx, hy, hz, target, work)
             else:
                 lo_t, x1, f1, p0, p1, p2 = x1, x2, f2, r0, r1, r2
                 x2 = lo_t + GOLDEN * (hi_t - lo_t)
-                f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep, xi0, xi1, work)
+                f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep,
+                                             xi0, xi1, hx, hy, hz, target, work)
     return lower, g0, g1, g2
 
 
@@ -976,7 +1012,8 @@ def certified_solve(c, r, L, S, k, tol, u_out, work):
     Returns
     -------
     path : int
-        1 the separated path, 2 the penetrating path, 0 neither (the caller runs the exhaustive search).
+        1 the separated path, 2 the penetrating path (one inner body), 3 the penetrating path with two
+        inner bodies, one per half of the sphere; 0 neither (the caller runs the exhaustive search).
     h : float
         ``min H`` when certified; else ``u_out`` holds the penetrating path's last direction and ``h`` its
         value (a start for the exhaustive search).
@@ -992,9 +1029,9 @@ def certified_solve(c, r, L, S, k, tol, u_out, work):
         if ok:
             return 1, h
         start, s0, s1, s2 = _best_start(c, r, L, S, k)
-    ok, h = penetrating_solve(c, r, L, S, k, tol, start, s0, s1, s2, u_out, work)
-    if ok:
-        return 2, h
+    certificate, h = penetrating_solve(c, r, L, S, k, tol, start, s0, s1, s2, u_out, work)
+    if certificate != REFUSED:
+        return 2 if certificate == ONE_BODY else 3, h
     if deep:
         p0, p1, p2 = u_out[0], u_out[1], u_out[2]
         ok, hs, _gap = separated_solve(c, r, L, S, k, tol, u_out, work)
@@ -1015,7 +1052,8 @@ def fast_path_rows(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, tol, path):
     tol : float
         Relative tolerance of the certificates.
     path : int array, shape (N,)
-        Written per row: 1 separated path, 2 penetrating path, 0 neither (the exhaustive search).
+        Written per row: the path of :func:`certified_solve` (1 separated, 2 penetrating, 3 penetrating
+        with two halves, 0 neither: the exhaustive search).
     """
     work = np.empty((WORK_ROWS, 3))
     L = work[0:6].reshape((2, 3, 3))
