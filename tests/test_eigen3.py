@@ -85,5 +85,5 @@ def test_scale_invariant_where_squares_would_under_or_overflow(scale):
         l_unit = np.array(eigh3(A, V1, W)[:3])
         l0, l1, l2, resid = eigh3(A * scale, V, W)
         assert np.allclose(np.array([l0, l1, l2]) / scale, l_unit, rtol=0.0, atol=32 * EPS * np.linalg.norm(A)), name
-        true = np.linalg.norm((V @ np.diag([l0, l1, l2] / np.float64(scale)) @ V.T - A)) * scale
+        true = np.linalg.norm(V @ np.diag(np.array([l0, l1, l2]) / scale) @ V.T - A) * scale
         assert abs(resid - true) <= 4 * EPS * np.linalg.norm(A) * scale, name
