@@ -110,6 +110,42 @@ def test_local_cap_holds_on_every_sample_of_the_cap(k):
     assert caps >= 20, caps  # enough caps that the check means something
 
 
+def _corner_minimum(rng):
+    """A problem with two segments whose ``H`` has a strict local minimum where both kink circles
+    cross: ``c`` is chosen so that the smooth part's tangential gradient there is ``-(xi_0 s_0 + xi_1 s_1)``
+    (tangential parts) with ``|xi_j| < 1``."""
+    c, r, L, S = _problem(rng, 2)
+    u = np.cross(S[0], S[1])
+    u /= np.linalg.norm(u)
+    grad = c + sum(L[e] @ (L[e].T @ u) / np.linalg.norm(L[e].T @ u) for e in range(2))
+    xi = rng.uniform(-0.8, 0.8, 2)
+    target = -(xi[0] * S[0] + xi[1] * S[1])
+    tangential = (target - grad) - np.dot(target - grad, u) * u
+    return c + tangential, r, L, S, u
+
+
+def test_corner_cap_holds_on_every_sample_of_the_cap():
+    """Where both kink circles cross at a strict minimum the cap comes from the linear growth away from
+    the corner (:func:`support._corner_cap`): dense samples of it, rim included, never go below
+    ``H(u) - tol``, and most such corners get a cap."""
+    from reference_impl._kernels.support import local_cap
+
+    rng = np.random.default_rng(30)
+    caps = 0
+    for _ in range(300):
+        c, r, L, S, u = _corner_minimum(rng)
+        best = float(_h(u[None], c, r, L, S, 2)[0])
+        tol = 1e-12 * (np.abs(c).sum() + r + np.abs(L).sum() + np.abs(S).sum())
+        cap = local_cap(c, r, L, 2, S, 2, u, tol)
+        assert 0.0 <= cap < np.pi / 2
+        if cap == 0.0:
+            continue
+        caps += 1
+        h = _h(_cap_samples(rng, u, cap, 2000), c, r, L, S, 2)
+        assert h.min() >= best - tol - 1e-15, (cap, best - h.min())
+    assert caps >= 200, caps
+
+
 @pytest.mark.parametrize("k", [0, 1, 2])
 def test_the_cap_changes_no_certified_minimum(k):
     """Branch and bound with and without the cap reach the same minimum (within the tolerance)."""

@@ -414,6 +414,8 @@ CAP_FRACTION = 2.9
 CAP_HALVINGS = 24
 #: Segments within this sine of their kink circle count as on it (their multiplier enters).
 ON_KINK_SINE = 1e-9
+#: Kink circles crossing at a smaller sine than this get no corner cap.
+PARALLEL_CORNER = 1e-6
 
 
 @njit(cache=True)
@@ -435,7 +437,8 @@ def local_cap(c, r, L, ne, S, k, u, tol):
     ``|t| <= tau <= 2.9 mu / K3(tau)`` if ``|g_T| tau <= tol / 2`` (and, for a segment on its circle,
     ``2 |s . u| <= tol / 2``, the minorant's defect at ``u``): the cap of angular radius ``arctan(tau)``. The
     branch and bound skips the cells inside it, which is where it would otherwise split cells down to
-    the tolerance.
+    the tolerance. Where both kink circles cross at ``u`` (a corner) the segments stay exact and the
+    linear growth away from the corner carries the bound (:func:`_corner_cap`).
 
     Parameters
     ----------
@@ -459,6 +462,7 @@ def local_cap(c, r, L, ne, S, k, u, tol):
             return 0.0  # a degenerate or non-finite term: nothing to prove (and no Hessian)
     w = c.copy()
     on = -1
+    corner = False
     for j in range(k):
         sn = norm3(S[j])
         su = dot3(S[j], u)
@@ -467,11 +471,13 @@ def local_cap(c, r, L, ne, S, k, u, tol):
         elif on < 0:
             on = j
         else:
-            return 0.0  # two kink circles cross at u: a corner, which the cells' bounds resolve
+            corner = True  # two kink circles cross at u
     g = np.empty(3)
     Hm = np.empty((3, 3))
     e1 = np.empty(3)
     e2 = np.empty(3)
+    if corner:
+        return _corner_cap(u, w, L, ne, S, tol, g, Hm, e1, e2)
     if on >= 0:
         # the minorant is tight at u only to 2 |s . u|: that must fit in the tolerance
         if not 2.0 * abs(dot3(S[on], u)) <= 0.5 * tol:
@@ -486,19 +492,41 @@ def local_cap(c, r, L, ne, S, k, u, tol):
         if not abs(xi) <= 1.0:
             return 0.0
         w += xi * S[on]
+    val, g1, g2, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
+    if not mu > 0.0:
+        return 0.0
+    gt = np.sqrt(g1 * g1 + g2 * g2)
+    # the largest tau of a halving sequence with tau <= 2.9 mu / K3(tau) (K3 grows with tau, so the
+    # test is monotone)
+    tau = 1.0
+    for _ in range(CAP_HALVINGS):
+        if tau <= CAP_FRACTION * mu / _third_derivative_bound(abs(val), ne, dmax, dmin, yu, tau):
+            break
+        tau *= 0.5
+    else:
+        return 0.0
+    if not gt * tau <= 0.5 * tol:
+        return 0.0
+    return np.arctan(tau)
+
+
+@njit(cache=True)
+def _smooth_taylor(u, w, L, ne, g, Hm, e1, e2):
+    """The second-order data of ``F(v) = w . v + sum_e |L_e^T v|`` at ``u`` in the chart of
+    :func:`local_cap`: returns ``(F(u), g1, g2, mu, dmax, dmin, yu)``, the tangential gradient in the
+    basis ``e1``, ``e2`` (written), ``mu`` the least eigenvalue of the Riemannian Hessian less its
+    rounding (``-inf`` for a degenerate ellipsoid), and per ellipsoid its largest and least semi-axis
+    and ``|L_e^T u|``. ``g`` (3,) and ``Hm`` (3, 3) are work space."""
     val = _region_grad_hess(u, w, L, ne, g, Hm)
     _plane_basis(u, g, e1, e2)
     g1 = dot3(e1, g)
     g2 = dot3(e2, g)
-    gt = np.sqrt(g1 * g1 + g2 * g2)
     He1 = Hm @ e1
     He2 = Hm @ e2
     h11 = dot3(e1, He1) - val
     h12 = dot3(e1, He2)
     h22 = dot3(e2, He2) - val
     mu = 0.5 * (h11 + h22) - np.sqrt(0.25 * (h11 - h22) * (h11 - h22) + h12 * h12)
-    # K3(tau): on |t| <= tau, |L_e^T (u + t)| >= max(d_min,e, |L_e^T u| - d_max,e tau); the largest tau of a
-    # halving sequence with tau <= 2.9 mu / K3(tau) (K3 grows with tau, so the test is monotone)
     dmax = np.zeros(2)
     dmin = np.full(2, np.inf)
     yu = np.zeros(2)
@@ -513,26 +541,68 @@ def local_cap(c, r, L, ne, S, k, u, tol):
             dmax[e] = max(dmax[e], d)
             dmin[e] = min(dmin[e], d)
         if not dmin[e] > 0.0:
-            return 0.0
+            return val, g1, g2, -np.inf, dmax, dmin, yu
         size += dmax[e] * dmax[e] / dmin[e]
     # the Hessian's rounding: its entries are of order size
-    mu -= 1e-12 * size
-    if not mu > 0.0:
+    return val, g1, g2, mu - 1e-12 * size, dmax, dmin, yu
+
+
+@njit(cache=True)
+def _third_derivative_bound(scale, ne, dmax, dmin, yu, tau):
+    """``K3(tau)`` of :func:`local_cap`: on ``|t| <= tau``, ``|L_e^T (u + t)| >= max(d_min,e, |L_e^T u| -
+    d_max,e tau)``; ``scale`` is the coefficient of ``sqrt(1 + |t|^2)``."""
+    k3 = scale
+    for e in range(ne):
+        low = max(dmin[e], yu[e] - dmax[e] * tau)
+        k3 += dmax[e] * dmax[e] * dmax[e] / (low * low)
+    return NORM_THIRD * k3
+
+
+@njit(cache=True)
+def _corner_cap(u, w, L, ne, S, tol, g, Hm, e1, e2):
+    """:func:`local_cap` at a corner, where both kink circles cross at ``u`` (both segments kept exact).
+
+    With ``F = w . v + sum_e |L_e^T v|`` (the other terms) and ``phi`` as there,
+
+        phi(t) >= psi(t) + mu |t|^2 / 2 - K3 |t|^3 / 6 - delta,   psi(t) = g_T . t + |s_0 . t| + |s_1 . t|,
+
+    with ``delta = (|s_0 . u| + |s_1 . u|) (1 + sqrt(1 + |t|^2))`` for the corner not being exact. ``psi`` is
+    linear on each of the four sectors the lines ``s_j . t = 0`` cut the tangent plane into, each less
+    than a half-turn, so its least value on the unit circle, ``gamma``, is at one of the four edge
+    directions. A strict corner minimum has ``gamma > 0``: ``H`` grows linearly away from it, and
+    ``H >= H(u) - tol`` holds on ``|t| <= tau`` if ``gamma + mu tau / 2 - K3(tau) tau^2 / 6 >= 0`` (the left side
+    is concave in ``tau``, so it holds on all of ``[0, tau]``) and ``delta <= tol / 2``. ``mu`` may be
+    negative here: the kinks hold the minimum.
+    """
+    su0 = dot3(S[0], u)
+    su1 = dot3(S[1], u)
+    val, g1, g2, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
+    if not mu > -np.inf:
         return 0.0
+    a0, b0 = dot3(e1, S[0]), dot3(e2, S[0])
+    a1, b1 = dot3(e1, S[1]), dot3(e2, S[1])
+    n0 = np.sqrt(a0 * a0 + b0 * b0)
+    n1 = np.sqrt(a1 * a1 + b1 * b1)
+    if not abs(a0 * b1 - a1 * b0) > PARALLEL_CORNER * n0 * n1:
+        return 0.0  # the circles meet too obliquely to cut the plane into four sectors
+    gamma = np.inf
+    for j in range(2):
+        pa, pb = (-b0 / n0, a0 / n0) if j == 0 else (-b1 / n1, a1 / n1)
+        for side in (-1.0, 1.0):
+            d1, d2 = side * pa, side * pb
+            psi = g1 * d1 + g2 * d2 + abs(a0 * d1 + b0 * d2) + abs(a1 * d1 + b1 * d2)
+            gamma = min(gamma, psi)
+    if not gamma > 0.0:
+        return 0.0
+    defect = abs(su0) + abs(su1)
     tau = 1.0
     for _ in range(CAP_HALVINGS):
-        k3 = abs(val)
-        for e in range(ne):
-            low = max(dmin[e], yu[e] - dmax[e] * tau)
-            k3 += dmax[e] * dmax[e] * dmax[e] / (low * low)
-        if tau <= CAP_FRACTION * mu / (NORM_THIRD * k3):
-            break
+        k3 = _third_derivative_bound(abs(val) + defect, ne, dmax, dmin, yu, tau)
+        if gamma + 0.5 * mu * tau - k3 * tau * tau / 6.0 >= 0.0 and \
+                defect * (1.0 + np.sqrt(1.0 + tau * tau)) <= 0.5 * tol:
+            return np.arctan(tau)
         tau *= 0.5
-    else:
-        return 0.0
-    if not gt * tau <= 0.5 * tol:
-        return 0.0
-    return np.arctan(tau)
+    return 0.0
 
 
 @njit(cache=True)
