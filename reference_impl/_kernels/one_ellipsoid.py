@@ -495,6 +495,107 @@ def exhaustive_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
     return best, b0, b1, b2, x1, x2
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _two_segment_value(v0, v1, v2, cx, cy, cz, r, a0, a1, a2, tx, ty, tz, sx, sy, sz):
+    """``c.v + r + |D v| + |t.v| + |s.v|``."""
+    e = np.sqrt((a0 * v0) ** 2 + (a1 * v1) ** 2 + (a2 * v2) ** 2)
+    return (cx * v0 + cy * v1 + cz * v2 + r + e + abs(tx * v0 + ty * v1 + tz * v2)
+            + abs(sx * v0 + sy * v1 + sz * v2))
+
+
+@njit(cache=True, error_model="numpy")
+def two_segment_minimum(cx, cy, cz, r, a0, a1, a2, tx, ty, tz, sx, sy, sz):
+    """Global ``min_{|v| = 1} c.v + r + |D v| + |t.v| + |s.v|``: an ellipsoid and two segments in any
+    direction (:func:`exhaustive_solve` has the first segment along the local z axis).
+
+    Every stratum's local minima are candidates, as there: in each open region (signs of ``t.v`` and
+    ``s.v``) the local minima of ``w.v + |D v|`` on the sphere (the closest foot, the second local
+    minimum and the hard-case points of the point ``-w``); on each kink circle the same in the plane of
+    the circle (the ellipse the ellipsoid projects to there); and the two points where the circles
+    cross. The global minimiser is a local minimum of its stratum, so it is among them, and the least
+    value of the function itself over the candidates (no test of optimality that rounding could fail)
+    is the minimum.
+
+    Returns
+    -------
+    tuple
+        ``(H, u0, u1, u2)``.
+    """
+    tt = tx * tx + ty * ty + tz * tz
+    ss = sx * sx + sy * sy + sz * sz
+    emax = max(a0, a1, a2)
+    best = np.inf
+    b0, b1, b2 = 1.0, 0.0, 0.0
+    nt = 2 if tt > 0.0 else 1
+    ns = 2 if ss > 0.0 else 1
+    # open regions
+    for idx in range(nt * ns):
+        gt = (1.0 if idx // ns == 0 else -1.0) if tt > 0.0 else 0.0
+        gs = (1.0 if idx % ns == 0 else -1.0) if ss > 0.0 else 0.0
+        yx = -(cx + gt * tx + gs * sx)
+        yy = -(cy + gt * ty + gs * sy)
+        yz = -(cz + gt * tz + gs * sz)
+        for cand in range(8):
+            found = False
+            v0 = v1 = v2 = 0.0
+            if cand == 0:
+                _, v0, v1, v2 = closest3(a0, a1, a2, yx, yy, yz, 0.0, 0.0, 0.0)
+                found = True
+            elif cand == 1:
+                found, v0, v1, v2 = second_min3(a0, a1, a2, yx, yy, yz)
+            else:
+                ax = (cand - 2) // 2
+                yv = yx if ax == 0 else (yy if ax == 1 else yz)
+                if abs(yv) < TINY * emax:
+                    found, v0, v1, v2 = hard_point3(a0, a1, a2, yx, yy, yz, ax, 1.0 if cand % 2 == 0 else -1.0)
+            if found:
+                hv = _two_segment_value(v0, v1, v2, cx, cy, cz, r, a0, a1, a2, tx, ty, tz, sx, sy, sz)
+                if hv < best:
+                    best, b0, b1, b2 = hv, v0, v1, v2
+    # kink circles: t's (s at either sign) and s's (t at either sign)
+    for circle in range(2):
+        nn = tt if circle == 0 else ss
+        if not nn > 0.0:
+            continue
+        kx, ky, kz = (tx, ty, tz) if circle == 0 else (sx, sy, sz)
+        ox, oy, oz = (sx, sy, sz) if circle == 0 else (tx, ty, tz)
+        other = ss if circle == 0 else tt
+        q0x, q0y, q0z, q1x, q1y, q1z, f0, f1 = _circle_frame(kx, ky, kz, a0, a1, a2)
+        for m in range(2 if other > 0.0 else 1):
+            sign = (1.0 if m == 0 else -1.0) if other > 0.0 else 0.0
+            wx, wy, wz = cx + sign * ox, cy + sign * oy, cz + sign * oz
+            p0 = -(wx * q0x + wy * q0y + wz * q0z)
+            p1 = -(wx * q1x + wy * q1y + wz * q1z)
+            for cand in range(6):
+                found = False
+                n0 = n1 = 0.0
+                if cand == 0:
+                    _, n0, n1 = closest2(f0, f1, p0, p1, 0.0, 0.0)
+                    found = True
+                elif cand == 1:
+                    found, n0, n1 = second_min2(f0, f1, p0, p1)
+                else:
+                    ax = (cand - 2) // 2
+                    pv = p0 if ax == 0 else p1
+                    if abs(pv) < TINY * max(f0, f1):
+                        found, n0, n1 = hard_point2(f0, f1, p0, p1, ax, 1.0 if cand % 2 == 0 else -1.0)
+                if found:
+                    v0, v1, v2 = n0 * q0x + n1 * q1x, n0 * q0y + n1 * q1y, n0 * q0z + n1 * q1z
+                    hv = _two_segment_value(v0, v1, v2, cx, cy, cz, r, a0, a1, a2, tx, ty, tz, sx, sy, sz)
+                    if hv < best:
+                        best, b0, b1, b2 = hv, v0, v1, v2
+    # where the circles cross
+    nx, ny, nz = ty * sz - tz * sy, tz * sx - tx * sz, tx * sy - ty * sx
+    nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+    if nn > 0.0:
+        for sign in (1.0, -1.0):
+            v0, v1, v2 = sign * nx / nn, sign * ny / nn, sign * nz / nn
+            hv = _two_segment_value(v0, v1, v2, cx, cy, cz, r, a0, a1, a2, tx, ty, tz, sx, sy, sz)
+            if hv < best:
+                best, b0, b1, b2 = hv, v0, v1, v2
+    return best, b0, b1, b2
+
+
 @njit(cache=True, error_model="numpy")
 def face_multipliers(hv, u0, u1, u2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
     """Segment positions ``(xi1, xi2)`` for the witness points at an optimal direction ``u``.

@@ -6,7 +6,8 @@ Separated pairs (:func:`separated_solve`): a convex problem, certified by the du
 ``|x| + H(u)`` of the point ``x`` of the Minkowski difference at the final direction. Penetrating
 and touching pairs (:func:`penetrating_solve`): the walk from the best of a few starts, certified
 by :func:`inner_bound`, the exact global minimum of an inner one-ellipsoid body that touches ``M``
-at the final direction (a schedule of such bodies, twisted about the touching direction).
+at the final direction (a schedule of such bodies, twisted about the touching direction, with one or
+both segments exact), or by two such bodies, one per half of the sphere, where ``H`` has two basins.
 :func:`certified_solve` picks the order of the two from the cheap starts. Both also ask the witness
 residual ``|x - H(u) u|`` to be within the tolerance. Rows that do not certify are left to the
 exhaustive search (:mod:`support`); the derivations are in ``docs/kernels.md``. All code is scalar
@@ -20,7 +21,7 @@ from numba import njit
 
 from ..tolerance import tol
 from .eigen3 import eigh3
-from .one_ellipsoid import EPS, GAP_TOL, exhaustive_solve, fast_solve
+from .one_ellipsoid import EPS, GAP_TOL, exhaustive_solve, fast_solve, two_segment_minimum
 from .segments import perpendicular_unit
 
 #: Newton and support steps per pair before the fast path gives up.
@@ -566,6 +567,8 @@ TWIST_REFINE = 8
 GOLDEN = 0.6180339887498949
 #: Local solves (from the best start, then from the minimiser of a failed bound) before giving up.
 MAX_DEEP_TRIES = 3
+#: ``keep`` of :func:`inner_bound` for both segments kept exact.
+BOTH_SEGMENTS = 2
 #: Which certificate :func:`penetrating_solve` found.
 REFUSED = 0
 ONE_BODY = 1
@@ -658,14 +661,14 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
         ``Q_0`` the Householder reflection taking ``a`` to ``b``; else the rotation about ``a x b`` (two
         families of inner bodies: where one is too thin the other often is not).
     keep : int
-        The segment kept exact (``-1``: none).
+        The segment kept exact (``-1``: none; ``BOTH_SEGMENTS``: both, with two segments). Two exact
+        segments (both, or one and the half-space term) go to :func:`one_ellipsoid.two_segment_minimum`.
     xi0, xi1 : float
         The multipliers of segments 0 and 1 on their kink circles at ``u`` (``nan``: off its circle).
     hx, hy, hz : float
         ``h = lam n``: bound ``H`` only on the half of the sphere ``n . v >= 0``, by
         ``G + lam (|n . v| - n . v)``, which is ``G`` there and, for ``lam`` above the Lipschitz constant
-        of ``G``, has its minimum there (zero: the whole sphere). Only with ``keep = -1``: ``h`` takes the
-        kept segment's place.
+        of ``G``, has its minimum there (zero: the whole sphere). Not with ``BOTH_SEGMENTS``.
     target : float
         The value the caller needs: a body whose fast solve (uncertified) ends below it is not solved
         exactly.
@@ -698,7 +701,7 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
             LG[i, m] = L[0, i, m] + L[1, i, 0] * V[m, 0] + L[1, i, 1] * V[m, 1] + L[1, i, 2] * V[m, 2]
     cx, cy, cz = c[0] - hx, c[1] - hy, c[2] - hz
     for j in range(k):
-        if j == keep:
+        if j == keep or keep == BOTH_SEGMENTS:
             continue
         xj = xi0 if j == 0 else xi1
         if xj == xj:
@@ -722,20 +725,34 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
     cx = V[0, 0] * wx + V[1, 0] * wy + V[2, 0] * wz
     cy = V[0, 1] * wx + V[1, 1] * wy + V[2, 1] * wz
     cz = V[0, 2] * wx + V[1, 2] * wy + V[2, 2] * wz
+    # the segment slots: s (one-ellipsoid solver), and t too (two_segment_minimum) when two are exact
+    half = hx != 0.0 or hy != 0.0 or hz != 0.0
+    two = keep == BOTH_SEGMENTS or (half and 0 <= keep < k)
     kx, ky, kz = hx, hy, hz
-    if keep >= 0:
+    if keep == BOTH_SEGMENTS:
+        kx, ky, kz = S[1, 0], S[1, 1], S[1, 2]
+    elif 0 <= keep < k and not half:
         kx, ky, kz = S[keep, 0], S[keep, 1], S[keep, 2]
     sx = V[0, 0] * kx + V[1, 0] * ky + V[2, 0] * kz
     sy = V[0, 1] * kx + V[1, 1] * ky + V[2, 1] * kz
     sz = V[0, 2] * kx + V[1, 2] * ky + V[2, 2] * kz
-    ok, hv, v0, v1, v2, _x1, _x2 = fast_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
-    slack = GAP_TOL
-    # an uncertified fast solve below the target has already ruled this body out (min G <= hv):
-    # the exhaustive solve is only worth its cost where it could certify
-    if not ok and hv >= target:
-        hv, v0, v1, v2, _x1, _x2 = exhaustive_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
-        slack = 0.0
     size = r + np.sqrt(cx * cx + cy * cy + cz * cz) + d0 + d1 + d2 + np.sqrt(sx * sx + sy * sy + sz * sz)
+    if two:
+        j = 0 if keep == BOTH_SEGMENTS else keep
+        tx = V[0, 0] * S[j, 0] + V[1, 0] * S[j, 1] + V[2, 0] * S[j, 2]
+        ty = V[0, 1] * S[j, 0] + V[1, 1] * S[j, 1] + V[2, 1] * S[j, 2]
+        tz = V[0, 2] * S[j, 0] + V[1, 2] * S[j, 1] + V[2, 2] * S[j, 2]
+        hv, v0, v1, v2 = two_segment_minimum(cx, cy, cz, r, d0, d1, d2, tx, ty, tz, sx, sy, sz)
+        slack = 0.0
+        size += np.sqrt(tx * tx + ty * ty + tz * tz)
+    else:
+        ok, hv, v0, v1, v2, _x1, _x2 = fast_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
+        slack = GAP_TOL
+        # an uncertified fast solve below the target has already ruled this body out (min G <= hv):
+        # the exhaustive solve is only worth its cost where it could certify
+        if not ok and hv >= target:
+            hv, v0, v1, v2, _x1, _x2 = exhaustive_solve(cx, cy, cz, r, d0, d1, d2, 0.0, sx, sy, sz)
+            slack = 0.0
     # | |L'^T v| - |L_G^T v| | <= |A' - A| / (|L'^T v| + |L_G^T v|) for the computed decomposition L'
     # and 16 ulps of size for the rounding of Q's orthogonality and of the sums
     lower = hv - slack * size - resid / np.sqrt(dmin2) - 16.0 * EPS * size
@@ -921,17 +938,18 @@ def _aligned_twist(L, u0, u1, u2, reflect, Q):
 def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work):
     """The largest :func:`inner_bound` over the schedule (each kept segment, nearest its kink circle
     first; the aligned twists of :func:`_aligned_twist`, then a grid of twists and a golden-section
-    refinement of its best), stopping as soon as one reaches ``target``. With a half-space ``h`` (see
-    :func:`inner_bound`) every segment is folded.
+    refinement of its best), stopping as soon as one reaches ``target``. With two segments, both
+    exact at the aligned twists as well; with a half-space ``h`` (see :func:`inner_bound`), only the
+    segment nearest its kink circle is kept, beside the half-space term.
 
     Returns ``(lower, g0, g1, g2)``: the bound and the direction of its inner body's minimum."""
     lower = -np.inf
     g0, g1, g2 = u0, u1, u2
     half = hx != 0.0 or hy != 0.0 or hz != 0.0
     first = -1
-    if k >= 1 and not half:
+    if k >= 1:
         first = 0
-    if k == 2 and not half:
+    if k == 2:
         n0 = np.sqrt(S[0, 0] * S[0, 0] + S[0, 1] * S[0, 1] + S[0, 2] * S[0, 2])
         n1 = np.sqrt(S[1, 0] * S[1, 0] + S[1, 1] * S[1, 1] + S[1, 2] * S[1, 2])
         f0 = abs(S[0, 0] * u0 + S[0, 1] * u1 + S[0, 2] * u2) / n0
@@ -942,7 +960,7 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
     # the twists closest to M to second order (rotation, reflection) do not depend on the kept segment
     aligned_rotation = _aligned_twist(L, u0, u1, u2, False, work[0:3])
     aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
-    for pass_ in range(2 if first >= 0 and k == 2 else 1):
+    for pass_ in range(2 if k == 2 and not half else 1):
         keep = first if pass_ == 0 else 1 - first
         # first the aligned twists, then the grid
         for reflect in (False, True):
@@ -953,6 +971,17 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
                 lower, g0, g1, g2 = lo, q0, q1, q2
                 if lower >= target:
                     return lower, g0, g1, g2
+        if k == 2 and pass_ == 0 and not half:
+            # both segments exact: what a minimum where the kink circles cross needs, for the price
+            # of the full enumeration
+            for reflect in (False, True):
+                twist = aligned_reflection if reflect else aligned_rotation
+                lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, BOTH_SEGMENTS,
+                                             xi0, xi1, hx, hy, hz, target, work)
+                if lo > lower:
+                    lower, g0, g1, g2 = lo, q0, q1, q2
+                    if lower >= target:
+                        return lower, g0, g1, g2
         top = -np.inf
         top_twist = 0.0
         top_reflect = True
