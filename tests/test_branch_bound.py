@@ -124,6 +124,47 @@ def _corner_minimum(rng):
     return c + tangential, r, L, S, u
 
 
+def _kink_minimum(rng, k):
+    """A problem whose ``H`` is stationary at a point of the first segment's kink circle: ``c`` cancels
+    the tangential gradient there but for ``-xi s_0`` (``|xi| < 1``); it is a local minimum where the
+    curvature along the circle is positive, which :func:`support._kink_cap` checks."""
+    c, r, L, S = _problem(rng, k)
+    u = rng.normal(size=3)
+    u -= np.dot(u, S[0]) / np.dot(S[0], S[0]) * S[0]
+    u /= np.linalg.norm(u)
+    grad = c + sum(L[e] @ (L[e].T @ u) / np.linalg.norm(L[e].T @ u) for e in range(2))
+    for j in range(1, k):
+        grad = grad + np.sign(np.dot(S[j], u)) * S[j]
+    want = -rng.uniform(-0.8, 0.8) * S[0]
+    return c + (want - grad) - np.dot(want - grad, u) * u, r, L, S, u
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_kink_cap_holds_on_every_sample_of_the_cap(k):
+    """At a minimum on one kink circle the cap may rest on the growth across the kink and the curvature
+    along it (:func:`support._kink_cap`): dense samples never go below ``H(u) - tol``."""
+    from reference_impl._kernels.support import _kink_cap, local_cap
+
+    rng = np.random.default_rng(40 + k)
+    caps = kink_caps = 0
+    scratch = np.empty((3, 3))
+    for _ in range(300):
+        c, r, L, S, u = _kink_minimum(rng, k)
+        best = float(_h(u[None], c, r, L, S, k)[0])
+        tol = 1e-12 * (np.abs(c).sum() + r + np.abs(L).sum() + np.abs(S).sum())
+        w = c + sum(np.sign(np.dot(S[j], u)) * S[j] for j in range(1, k))
+        kink = _kink_cap(u, w, L, 2, S[0], tol, np.empty(3), scratch, np.empty(3), np.empty(3))
+        cap = local_cap(c, r, L, 2, S, k, u, tol)
+        assert 0.0 <= kink <= cap < np.pi / 2
+        kink_caps += kink > 0.0
+        if cap == 0.0:
+            continue
+        caps += 1
+        h = _h(_cap_samples(rng, u, cap, 2000), c, r, L, S, k)
+        assert h.min() >= best - tol - 1e-15, (cap, best - h.min())
+    assert caps >= 60 and kink_caps >= 30, (caps, kink_caps)
+
+
 def test_corner_cap_holds_on_every_sample_of_the_cap():
     """Where both kink circles cross at a strict minimum the cap comes from the linear growth away from
     the corner (:func:`support._corner_cap`): dense samples of it, rim included, never go below

@@ -478,23 +478,25 @@ def local_cap(c, r, L, ne, S, k, u, tol):
     e2 = np.empty(3)
     if corner:
         return _corner_cap(u, w, L, ne, S, tol, g, Hm, e1, e2)
+    kink = 0.0
     if on >= 0:
+        kink = _kink_cap(u, w, L, ne, S[on], tol, g, Hm, e1, e2)
         # the minorant is tight at u only to 2 |s . u|: that must fit in the tolerance
         if not 2.0 * abs(dot3(S[on], u)) <= 0.5 * tol:
-            return 0.0
+            return kink
         # the multiplier that makes u stationary along the normal of the kink circle: xi s_T = -g_T
         _region_grad_hess(u, w, L, ne, g, Hm)
         st = S[on] - dot3(S[on], u) * u
         st2 = dot3(st, st)
         if not st2 > 0.0:
-            return 0.0
+            return kink
         xi = -dot3(g, st) / st2
         if not abs(xi) <= 1.0:
-            return 0.0
+            return kink
         w += xi * S[on]
-    val, g1, g2, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
+    val, g1, g2, _h11, _h12, _h22, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
     if not mu > 0.0:
-        return 0.0
+        return kink
     gt = np.sqrt(g1 * g1 + g2 * g2)
     # the largest tau of a halving sequence with tau <= 2.9 mu / K3(tau) (K3 grows with tau, so the
     # test is monotone)
@@ -504,19 +506,19 @@ def local_cap(c, r, L, ne, S, k, u, tol):
             break
         tau *= 0.5
     else:
-        return 0.0
+        return kink
     if not gt * tau <= 0.5 * tol:
-        return 0.0
-    return np.arctan(tau)
+        return kink
+    return max(kink, np.arctan(tau))
 
 
 @njit(cache=True)
 def _smooth_taylor(u, w, L, ne, g, Hm, e1, e2):
     """The second-order data of ``F(v) = w . v + sum_e |L_e^T v|`` at ``u`` in the chart of
-    :func:`local_cap`: returns ``(F(u), g1, g2, mu, dmax, dmin, yu)``, the tangential gradient in the
-    basis ``e1``, ``e2`` (written), ``mu`` the least eigenvalue of the Riemannian Hessian less its
-    rounding (``-inf`` for a degenerate ellipsoid), and per ellipsoid its largest and least semi-axis
-    and ``|L_e^T u|``. ``g`` (3,) and ``Hm`` (3, 3) are work space."""
+    :func:`local_cap`: returns ``(F(u), g1, g2, h11, h12, h22, mu, dmax, dmin, yu)``, the tangential
+    gradient and the Riemannian Hessian in the basis ``e1``, ``e2`` (written), ``mu`` its least
+    eigenvalue less its rounding (``-inf`` for a degenerate ellipsoid), and per ellipsoid its largest
+    and least semi-axis and ``|L_e^T u|``. ``g`` (3,) and ``Hm`` (3, 3) are work space."""
     val = _region_grad_hess(u, w, L, ne, g, Hm)
     _plane_basis(u, g, e1, e2)
     g1 = dot3(e1, g)
@@ -541,10 +543,10 @@ def _smooth_taylor(u, w, L, ne, g, Hm, e1, e2):
             dmax[e] = max(dmax[e], d)
             dmin[e] = min(dmin[e], d)
         if not dmin[e] > 0.0:
-            return val, g1, g2, -np.inf, dmax, dmin, yu
+            return val, g1, g2, h11, h12, h22, -np.inf, dmax, dmin, yu
         size += dmax[e] * dmax[e] / dmin[e]
     # the Hessian's rounding: its entries are of order size
-    return val, g1, g2, mu - 1e-12 * size, dmax, dmin, yu
+    return val, g1, g2, h11, h12, h22, mu - 1e-12 * size, dmax, dmin, yu
 
 
 @njit(cache=True)
@@ -556,6 +558,54 @@ def _third_derivative_bound(scale, ne, dmax, dmin, yu, tau):
         low = max(dmin[e], yu[e] - dmax[e] * tau)
         k3 += dmax[e] * dmax[e] * dmax[e] / (low * low)
     return NORM_THIRD * k3
+
+
+@njit(cache=True)
+def _kink_cap(u, w, L, ne, s, tol, g, Hm, e1, e2):
+    """:func:`local_cap` where one segment's kink circle passes through ``u``, kept exact (``w``: the
+    other terms). In the tangent plane, ``beta`` across the circle (along ``s_T``, ``sigma = |s_T|``) and
+    ``alpha`` along it,
+
+        phi >= -|g_a| |alpha| + lam |beta| + (a11 alpha^2 + 2 a12 alpha beta + a22 beta^2) / 2 - K3 |t|^3 / 6 - delta
+
+    with ``lam = sigma - |g_b| = sigma (1 - |xi|)``, the growth across the kink, and
+    ``delta = |s . u| (1 + sqrt(1 + |t|^2))``. On ``|t| <= tau``, ``|a12 alpha beta| <= |a12| tau |beta|`` and
+    ``K3 |t|^3 <= K3 tau (alpha^2 + beta^2)``, so ``phi >= -tol / 2`` if ``tau <= 2.9 a11 / K3`` (the curvature
+    along the circle carries ``alpha``), ``lam >= tau (|a12| + max(0, -a22) / 2 + K3 tau / 6)`` (the kink
+    carries ``beta``), ``|g_a| tau <= tol / 4`` and ``delta <= tol / 4``. The smooth minorant's cap needs
+    the least eigenvalue of the whole Hessian instead, which at a kink minimum is often small or
+    negative across the circle.
+    """
+    val, g1, g2, h11, h12, h22, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
+    if not mu > -np.inf:
+        return 0.0
+    sa, sb = dot3(e1, s), dot3(e2, s)
+    sigma = np.sqrt(sa * sa + sb * sb)
+    if not sigma > 0.0:
+        return 0.0
+    d1, d2 = sa / sigma, sb / sigma  # across
+    p1, p2 = -d2, d1  # along
+    g_across = g1 * d1 + g2 * d2
+    g_along = g1 * p1 + g2 * p2
+    lam = sigma - abs(g_across)
+    if not lam > 0.0:
+        return 0.0
+    a11 = p1 * (h11 * p1 + h12 * p2) + p2 * (h12 * p1 + h22 * p2)
+    a12 = p1 * (h11 * d1 + h12 * d2) + p2 * (h12 * d1 + h22 * d2)
+    a22 = d1 * (h11 * d1 + h12 * d2) + d2 * (h12 * d1 + h22 * d2)
+    # the rounding of the Hessian, as for mu
+    a11 -= (0.5 * (h11 + h22) - np.sqrt(0.25 * (h11 - h22) * (h11 - h22) + h12 * h12)) - mu
+    if not a11 > 0.0:
+        return 0.0
+    defect = abs(dot3(s, u))
+    tau = 1.0
+    for _ in range(CAP_HALVINGS):
+        k3 = _third_derivative_bound(abs(val) + defect, ne, dmax, dmin, yu, tau)
+        if tau <= CAP_FRACTION * a11 / k3 and lam >= tau * (abs(a12) + 0.5 * max(0.0, -a22) + k3 * tau / 6.0) \
+                and abs(g_along) * tau <= 0.25 * tol and defect * (1.0 + np.sqrt(1.0 + tau * tau)) <= 0.25 * tol:
+            return np.arctan(tau)
+        tau *= 0.5
+    return 0.0
 
 
 @njit(cache=True)
@@ -576,7 +626,7 @@ def _corner_cap(u, w, L, ne, S, tol, g, Hm, e1, e2):
     """
     su0 = dot3(S[0], u)
     su1 = dot3(S[1], u)
-    val, g1, g2, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
+    val, g1, g2, _h11, _h12, _h22, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
     if not mu > -np.inf:
         return 0.0
     a0, b0 = dot3(e1, S[0]), dot3(e2, S[0])

@@ -957,13 +957,16 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
         if f1 < f0:
             first = 1
     step = 2.0 * np.pi / TWISTS
-    # the twists closest to M to second order (rotation, reflection) do not depend on the kept segment
+    # the twists closest to M to second order (rotation, reflection) do not depend on the kept segment;
+    # the reflection's only once the rotation's bound has failed (it seldom does)
     aligned_rotation = _aligned_twist(L, u0, u1, u2, False, work[0:3])
-    aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
+    aligned_reflection = np.nan
     for pass_ in range(2 if k == 2 and not half else 1):
         keep = first if pass_ == 0 else 1 - first
         # first the aligned twists, then the grid
         for reflect in (False, True):
+            if reflect and aligned_reflection != aligned_reflection:
+                aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
             twist = aligned_reflection if reflect else aligned_rotation
             lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep,
                                          xi0, xi1, hx, hy, hz, target, work)
