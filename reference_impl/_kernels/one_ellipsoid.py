@@ -380,6 +380,39 @@ def _better(best, b0, b1, b2, x1, x2, kind, g1, g2, v0, v1, v2, cx, cy, cz, r, a
     return best, b0, b1, b2, x1, x2
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _region_candidate(cand, a0, a1, a2, yx, yy, yz, emax):
+    """Candidate ``cand`` (0 closest foot, 1 second local minimum, 2-7 hard-case point on axis
+    ``(cand - 2) // 2`` at sign ``+`` for even ``cand``) among the local minima of ``-y.v + |D v|``
+    on the sphere. Returns ``(found, v0, v1, v2)``."""
+    if cand == 0:
+        _, v0, v1, v2 = closest3(a0, a1, a2, yx, yy, yz, 0.0, 0.0, 0.0)
+        return True, v0, v1, v2
+    if cand == 1:
+        return second_min3(a0, a1, a2, yx, yy, yz)
+    ax = (cand - 2) // 2
+    yv = yx if ax == 0 else (yy if ax == 1 else yz)
+    if ax < 3 and abs(yv) < TINY * emax:
+        return hard_point3(a0, a1, a2, yx, yy, yz, ax, 1.0 if cand % 2 == 0 else -1.0)
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _circle_candidate(cand, e0, e1, p0, p1):
+    """The same as :func:`_region_candidate` in the plane of a kink circle, for the ellipse
+    ``(e0, e1)`` and the point ``p`` (candidates 0-5). Returns ``(found, n0, n1)``."""
+    if cand == 0:
+        _, n0, n1 = closest2(e0, e1, p0, p1, 0.0, 0.0)
+        return True, n0, n1
+    if cand == 1:
+        return second_min2(e0, e1, p0, p1)
+    ax = (cand - 2) // 2
+    pv = p0 if ax == 0 else p1
+    if ax < 2 and abs(pv) < TINY * max(e0, e1):
+        return hard_point2(e0, e1, p0, p1, ax, 1.0 if cand % 2 == 0 else -1.0)
+    return False, 0.0, 0.0
+
+
 @njit(cache=True, error_model="numpy")
 def exhaustive_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
     """Global ``min H`` by evaluating every local minimum of every stratum (module docstring).
@@ -447,33 +480,10 @@ def exhaustive_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
                     v0, v1, v2 = -sg * sy / sxy, sg * sx / sxy, 0.0
                     found = True
                 elif stratum == 0:
-                    if cand == 0:
-                        _, v0, v1, v2 = closest3(a0, a1, a2, yx, yy, yz, 0.0, 0.0, 0.0)
-                        found = True
-                    elif cand == 1:
-                        found, v0, v1, v2 = second_min3(a0, a1, a2, yx, yy, yz)
-                    else:
-                        ax = (cand - 2) // 2
-                        if ax < 3:
-                            yv = yx if ax == 0 else (yy if ax == 1 else yz)
-                            if abs(yv) < TINY * emax:
-                                found, v0, v1, v2 = hard_point3(a0, a1, a2, yx, yy, yz, ax,
-                                                                1.0 if cand % 2 == 0 else -1.0)
+                    found, v0, v1, v2 = _region_candidate(cand, a0, a1, a2, yx, yy, yz, emax)
                 else:
                     e0, e1 = (a0, a1) if stratum == 1 else (f0, f1)
-                    if cand == 0:
-                        _, n0, nn1 = closest2(e0, e1, p0, p1, 0.0, 0.0)
-                        found = True
-                    elif cand == 1:
-                        found, n0, nn1 = second_min2(e0, e1, p0, p1)
-                    elif cand < 6:
-                        ax = (cand - 2) // 2
-                        pv = p0 if ax == 0 else p1
-                        n0 = nn1 = 0.0
-                        if abs(pv) < TINY * max(e0, e1):
-                            found, n0, nn1 = hard_point2(e0, e1, p0, p1, ax, 1.0 if cand % 2 == 0 else -1.0)
-                    else:
-                        n0 = nn1 = 0.0
+                    found, n0, nn1 = _circle_candidate(cand, e0, e1, p0, p1)
                     if found:
                         if stratum == 1:
                             v0, v1, v2 = n0, nn1, 0.0
@@ -536,18 +546,7 @@ def two_segment_minimum(cx, cy, cz, r, a0, a1, a2, tx, ty, tz, sx, sy, sz):
         yy = -(cy + gt * ty + gs * sy)
         yz = -(cz + gt * tz + gs * sz)
         for cand in range(8):
-            found = False
-            v0 = v1 = v2 = 0.0
-            if cand == 0:
-                _, v0, v1, v2 = closest3(a0, a1, a2, yx, yy, yz, 0.0, 0.0, 0.0)
-                found = True
-            elif cand == 1:
-                found, v0, v1, v2 = second_min3(a0, a1, a2, yx, yy, yz)
-            else:
-                ax = (cand - 2) // 2
-                yv = yx if ax == 0 else (yy if ax == 1 else yz)
-                if abs(yv) < TINY * emax:
-                    found, v0, v1, v2 = hard_point3(a0, a1, a2, yx, yy, yz, ax, 1.0 if cand % 2 == 0 else -1.0)
+            found, v0, v1, v2 = _region_candidate(cand, a0, a1, a2, yx, yy, yz, emax)
             if found:
                 hv = _two_segment_value(v0, v1, v2, cx, cy, cz, r, a0, a1, a2, tx, ty, tz, sx, sy, sz)
                 if hv < best:
@@ -567,18 +566,7 @@ def two_segment_minimum(cx, cy, cz, r, a0, a1, a2, tx, ty, tz, sx, sy, sz):
             p0 = -(wx * q0x + wy * q0y + wz * q0z)
             p1 = -(wx * q1x + wy * q1y + wz * q1z)
             for cand in range(6):
-                found = False
-                n0 = n1 = 0.0
-                if cand == 0:
-                    _, n0, n1 = closest2(f0, f1, p0, p1, 0.0, 0.0)
-                    found = True
-                elif cand == 1:
-                    found, n0, n1 = second_min2(f0, f1, p0, p1)
-                else:
-                    ax = (cand - 2) // 2
-                    pv = p0 if ax == 0 else p1
-                    if abs(pv) < TINY * max(f0, f1):
-                        found, n0, n1 = hard_point2(f0, f1, p0, p1, ax, 1.0 if cand % 2 == 0 else -1.0)
+                found, n0, n1 = _circle_candidate(cand, f0, f1, p0, p1)
                 if found:
                     v0, v1, v2 = n0 * q0x + n1 * q1x, n0 * q0y + n1 * q1y, n0 * q0z + n1 * q1z
                     hv = _two_segment_value(v0, v1, v2, cx, cy, cz, r, a0, a1, a2, tx, ty, tz, sx, sy, sz)

@@ -963,23 +963,17 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
     aligned_reflection = np.nan
     for pass_ in range(2 if k == 2 and not half else 1):
         keep = first if pass_ == 0 else 1 - first
-        # first the aligned twists, then the grid
-        for reflect in (False, True):
-            if reflect and aligned_reflection != aligned_reflection:
-                aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
-            twist = aligned_reflection if reflect else aligned_rotation
-            lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep,
-                                         xi0, xi1, hx, hy, hz, target, work)
-            if lo > lower:
-                lower, g0, g1, g2 = lo, q0, q1, q2
-                if lower >= target:
-                    return lower, g0, g1, g2
-        if k == 2 and pass_ == 0 and not half:
-            # both segments exact: what a minimum where the kink circles cross needs, for the price
-            # of the full enumeration
+        # first the aligned twists, then the grid; on the first pass with two segments, both
+        # segments exact at the aligned twists as well: what a minimum where the kink circles cross
+        # needs, for the price of the full enumeration
+        both = k == 2 and pass_ == 0 and not half
+        for kind in range(2 if both else 1):
+            kept = keep if kind == 0 else BOTH_SEGMENTS
             for reflect in (False, True):
+                if reflect and aligned_reflection != aligned_reflection:
+                    aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
                 twist = aligned_reflection if reflect else aligned_rotation
-                lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, BOTH_SEGMENTS,
+                lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, kept,
                                              xi0, xi1, hx, hy, hz, target, work)
                 if lo > lower:
                     lower, g0, g1, g2 = lo, q0, q1, q2
