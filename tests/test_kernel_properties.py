@@ -96,6 +96,27 @@ def test_reversal_changes_nothing(kinds, data):
         assert_witnesses_valid(A2, B2, res, eps)
 
 
+# -- a walk that cycles ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("half_length", [5e-10, 1e-12])
+@pytest.mark.parametrize("tilt", [4e-8, 1e-6])
+def test_a_tiny_capsule_at_the_centre_keeps_its_witnesses(half_length, tilt):
+    """A capsule far shorter than the ellipsoid, at its centre and tilted a little off its long axis:
+    the optimum lies in an open region a hair's breadth from the capsule's kink circle, and the
+    active-set walk cycles between the two. The circle's direction there passes the value
+    certificate; only the exact answer keeps ``point_b - point_a = d normal``."""
+    R = np.array([[0.6, 0.0, 0.8], [0.0, 1.0, 0.0], [-0.8, 0.0, 0.6]])
+    axis = R @ np.array([tilt, 0.0, 1.0]) / np.hypot(tilt, 1.0)
+    centre = np.array([0.0, 0.0, 1.0])
+    A = ri.Capsule(centre + half_length * axis, centre - half_length * axis, 0.25)
+    for B in (ri.EllipticalCapsule(centre, R, [0.125, 0.25, 0.25], 0.0), ri.Ellipsoid(centre, R, [0.125, 0.25, 0.25])):
+        for X, Y in ((A, B), (B, A)):
+            res = sd(X, Y)
+            assert abs(res.distance + 0.375) <= KERNEL_TOL
+            assert_witnesses_valid(X, Y, res, KERNEL_TOL)
+
+
 # -- rigid motions -------------------------------------------------------------------------------
 
 

@@ -288,6 +288,7 @@ def fast_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
     sd_region = 0.0
     region = False
     visited = 0
+    go_on = True
     for _ in range(MAX_WALK):
         state = walk_code(act1, act2, sg1, sg2)
         if (visited >> state) & 1:
@@ -318,6 +319,10 @@ def fast_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
         go_on, act1, act2, sg1, sg2 = walk_next(u0, u1, u2, xi1, xi2, act1, act2, sg1, sg2, h, sx, sy, sz, ss, sxy2)
         if not go_on:
             break
+    if go_on:
+        # A walk that cycles or runs out of steps ends off the KKT point of any stratum: its value
+        # may pass the certificate while its direction does not (the witnesses would not meet).
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     # Certificate.
     hv, x1, x2, yx, yy, yz = certificate_point(u0, u1, u2, xi1, xi2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
     if hv < 0.0:

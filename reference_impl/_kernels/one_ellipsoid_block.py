@@ -174,6 +174,10 @@ def _advance(S, j, Q, c, i):
             pending = _REGION_PROBLEM
         _keep(S, j, act1, act2, sg1, sg2, gx, gy, gz, u0, u1, u2, xi1, xi2, sd_region, region, visited, steps, pending)
         return c + 1
+    if walking:
+        # cycled or out of steps: off the KKT point of any stratum (see one_ellipsoid.fast_solve)
+        _finish(S, j, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return c
     # The certificate.
     hv, x1, x2, yx, yy, yz = certificate_point(u0, u1, u2, xi1, xi2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
     if hv < 0.0:
