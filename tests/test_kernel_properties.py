@@ -117,6 +117,20 @@ def test_a_tiny_capsule_at_the_centre_keeps_its_witnesses(half_length, tilt):
             assert_witnesses_valid(X, Y, res, KERNEL_TOL)
 
 
+def test_a_walk_that_does_not_settle_still_bounds_the_minimum():
+    """The same problem in the ellipsoid's frame, straight to the one-ellipsoid fast path: it refuses,
+    and the value it returns is that of its last direction, so at least the minimum (the two-ellipsoid
+    inner bodies read it to rule a body out without the exhaustive search)."""
+    from reference_impl._kernels.one_ellipsoid import exhaustive_solve, fast_solve, h_value
+
+    problem = (0.0, 0.0, 0.0, 0.25, 0.125, 0.25, 0.25, 0.0, 2e-17, 0.0, -5e-10)
+    ok, hv, u0, u1, u2, _xi1, _xi2 = fast_solve(*problem)
+    assert not ok
+    assert abs(np.linalg.norm([u0, u1, u2]) - 1.0) <= 1e-15
+    assert hv == h_value(u0, u1, u2, *problem)
+    assert hv >= exhaustive_solve(*problem)[0] - 1e-16
+
+
 # -- rigid motions -------------------------------------------------------------------------------
 
 

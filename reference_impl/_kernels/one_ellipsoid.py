@@ -275,8 +275,9 @@ def fast_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
     Returns
     -------
     tuple
-        ``(ok, H, u0, u1, u2, xi1, xi2)``; ``ok`` is False when the duality gap is not certified
-        (then the caller runs :func:`exhaustive_solve`).
+        ``(ok, H, u0, u1, u2, xi1, xi2)``; ``ok`` is False when the duality gap is not certified or
+        the walk did not settle (then the caller runs :func:`exhaustive_solve`); ``H`` is the value at
+        the last direction either way, an upper bound of ``min H``.
     """
     if not (h > 0.0) and not ((sx * sx + sy * sy + sz * sz) > 0.0):
         # Point against ellipsoid: the closest point is exact (largest root of the secular equation).
@@ -321,8 +322,9 @@ def fast_solve(cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz):
             break
     if go_on:
         # A walk that cycles or runs out of steps ends off the KKT point of any stratum: its value
-        # may pass the certificate while its direction does not (the witnesses would not meet).
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        # may pass the certificate while its direction does not (the witnesses would not meet). The
+        # value still bounds min H above, which callers use to rule a body out.
+        return False, h_value(u0, u1, u2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz), u0, u1, u2, xi1, xi2
     # Certificate.
     hv, x1, x2, yx, yy, yz = certificate_point(u0, u1, u2, xi1, xi2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
     if hv < 0.0:

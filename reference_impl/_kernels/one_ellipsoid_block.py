@@ -176,7 +176,7 @@ def _advance(S, j, Q, c, i):
         return c + 1
     if walking:
         # cycled or out of steps: off the KKT point of any stratum (see one_ellipsoid.fast_solve)
-        _finish(S, j, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        _finish(S, j, False, h_value(u0, u1, u2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz), u0, u1, u2, xi1, xi2)
         return c
     # The certificate.
     hv, x1, x2, yx, yy, yz = certificate_point(u0, u1, u2, xi1, xi2, cx, cy, cz, r, a0, a1, a2, h, sx, sy, sz)
