@@ -19,6 +19,7 @@ from strategies import pairs, points, rotations, round_shapes, shapes, unit_vect
 
 import reference_impl as ri
 from reference_impl import PAIR_KINDS
+from reference_impl._kernels.one_ellipsoid import exhaustive_solve, fast_solve, h_value
 
 KERNEL_TOL = 1e-9
 PAIR_IDS = ["-".join(k) for k in PAIR_KINDS]
@@ -121,8 +122,6 @@ def test_a_walk_that_does_not_settle_still_bounds_the_minimum():
     """The same problem in the ellipsoid's frame, straight to the one-ellipsoid fast path: it refuses,
     and the value it returns is that of its last direction, so at least the minimum (the two-ellipsoid
     inner bodies read it to rule a body out without the exhaustive search)."""
-    from reference_impl._kernels.one_ellipsoid import exhaustive_solve, fast_solve, h_value
-
     problem = (0.0, 0.0, 0.0, 0.25, 0.125, 0.25, 0.25, 0.0, 2e-17, 0.0, -5e-10)
     ok, hv, u0, u1, u2, _xi1, _xi2 = fast_solve(*problem)
     assert not ok
