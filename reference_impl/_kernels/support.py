@@ -494,7 +494,7 @@ def local_cap(c, r, L, ne, S, k, u, tol):
         if not abs(xi) <= 1.0:
             return kink
         w += xi * S[on]
-    val, g1, g2, _h11, _h12, _h22, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
+    val, g1, g2, _h11, _h12, _h22, mu, _rounding, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
     if not mu > 0.0:
         return kink
     gt = np.sqrt(g1 * g1 + g2 * g2)
@@ -515,10 +515,10 @@ def local_cap(c, r, L, ne, S, k, u, tol):
 @njit(cache=True)
 def _smooth_taylor(u, w, L, ne, g, Hm, e1, e2):
     """The second-order data of ``F(v) = w . v + sum_e |L_e^T v|`` at ``u`` in the chart of
-    :func:`local_cap`: returns ``(F(u), g1, g2, h11, h12, h22, mu, dmax, dmin, yu)``, the tangential
-    gradient and the Riemannian Hessian in the basis ``e1``, ``e2`` (written), ``mu`` its least
-    eigenvalue less its rounding (``-inf`` for a degenerate ellipsoid), and per ellipsoid its largest
-    and least semi-axis and ``|L_e^T u|``. ``g`` (3,) and ``Hm`` (3, 3) are work space."""
+    :func:`local_cap`: returns ``(F(u), g1, g2, h11, h12, h22, mu, rounding, dmax, dmin, yu)``, the
+    tangential gradient and the Riemannian Hessian in the basis ``e1``, ``e2`` (written), ``mu`` its
+    least eigenvalue less ``rounding``, a bound of the Hessian's rounding (``mu = -inf`` for a
+    degenerate ellipsoid), and per ellipsoid its largest and least semi-axis and ``|L_e^T u|``. ``g`` (3,) and ``Hm`` (3, 3) are work space."""
     val = _region_grad_hess(u, w, L, ne, g, Hm)
     _plane_basis(u, g, e1, e2)
     g1 = dot3(e1, g)
@@ -543,10 +543,11 @@ def _smooth_taylor(u, w, L, ne, g, Hm, e1, e2):
             dmax[e] = max(dmax[e], d)
             dmin[e] = min(dmin[e], d)
         if not dmin[e] > 0.0:
-            return val, g1, g2, h11, h12, h22, -np.inf, dmax, dmin, yu
+            return val, g1, g2, h11, h12, h22, -np.inf, 0.0, dmax, dmin, yu
         size += dmax[e] * dmax[e] / dmin[e]
     # the Hessian's rounding: its entries are of order size
-    return val, g1, g2, h11, h12, h22, mu - 1e-12 * size, dmax, dmin, yu
+    rounding = 1e-12 * size
+    return val, g1, g2, h11, h12, h22, mu - rounding, rounding, dmax, dmin, yu
 
 
 @njit(cache=True)
@@ -576,7 +577,7 @@ def _kink_cap(u, w, L, ne, s, tol, g, Hm, e1, e2):
     the least eigenvalue of the whole Hessian instead, which at a kink minimum is often small or
     negative across the circle.
     """
-    val, g1, g2, h11, h12, h22, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
+    val, g1, g2, h11, h12, h22, mu, rounding, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
     if not mu > -np.inf:
         return 0.0
     sa, sb = dot3(e1, s), dot3(e2, s)
@@ -593,8 +594,7 @@ def _kink_cap(u, w, L, ne, s, tol, g, Hm, e1, e2):
     a11 = p1 * (h11 * p1 + h12 * p2) + p2 * (h12 * p1 + h22 * p2)
     a12 = p1 * (h11 * d1 + h12 * d2) + p2 * (h12 * d1 + h22 * d2)
     a22 = d1 * (h11 * d1 + h12 * d2) + d2 * (h12 * d1 + h22 * d2)
-    # the rounding of the Hessian, as for mu
-    a11 -= (0.5 * (h11 + h22) - np.sqrt(0.25 * (h11 - h22) * (h11 - h22) + h12 * h12)) - mu
+    a11 -= rounding  # as for mu
     if not a11 > 0.0:
         return 0.0
     defect = abs(dot3(s, u))
@@ -626,7 +626,7 @@ def _corner_cap(u, w, L, ne, S, tol, g, Hm, e1, e2):
     """
     su0 = dot3(S[0], u)
     su1 = dot3(S[1], u)
-    val, g1, g2, _h11, _h12, _h22, mu, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
+    val, g1, g2, _h11, _h12, _h22, mu, _rounding, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
     if not mu > -np.inf:
         return 0.0
     a0, b0 = dot3(e1, S[0]), dot3(e2, S[0])
