@@ -177,7 +177,9 @@ def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal, f
     return -h
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+# Not inlined into the batch loops: inlined there, the two-ellipsoid rows ran 0.3-0.5 us slower
+# (a third of a separated pair's time); the call costs the other pair types a few ns.
+@njit(cache=True, error_model="numpy")
 def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, work):
     """Row ``i`` of a packed batch, dispatched to the kernel of its pair type (``work``: shape
     (``two_ellipsoid.WORK_ROWS``, 3), for the two-ellipsoid rows)."""
