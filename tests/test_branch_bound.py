@@ -8,7 +8,7 @@ that straddle one or two kink circles and tiny caps.
 import numpy as np
 import pytest
 
-from reference_impl._kernels.branch_bound import cell_lower_bound
+from reference_impl._kernels.branch_bound import _cell_cap, cell_lower_bound
 
 
 def _problem(rng, k):
@@ -61,6 +61,29 @@ def test_cell_bound_is_below_every_sample_of_its_cap(k):
         assert lb <= h.min() + 1e-14, f"bound {lb!r} above a sample {h.min()!r} (rho = {rho:.3g})"
         worst = min(worst, h.min() - lb)
     assert worst < 1e-3  # and it is not vacuous
+
+
+def test_a_cells_cap_holds_the_whole_cell():
+    """The search bounds a cube-face cell by the cap ``_cell_cap`` returns (as the half chord
+    ``sin(rho / 2)``): every point of the cell, its edges included, lies within ``rho`` of the centre."""
+    rng = np.random.default_rng(7)
+    centre = np.empty(3)
+    corner = np.empty(3)
+    for _ in range(300):
+        face = int(rng.integers(6))
+        size = float(2.0 ** -rng.integers(0, 40)) * 2.0 / 3.0
+        s0, t0 = rng.uniform(-1.0, 1.0 - size, 2)
+        half_chord = _cell_cap(face, s0, t0, size, centre, corner)
+        st = np.concatenate([rng.uniform(0, 1, (200, 2)), [[0, 0], [0, 1], [1, 0], [1, 1]],
+                             np.column_stack([rng.uniform(0, 1, 50), rng.integers(0, 2, 50)])])
+        points = np.empty((len(st), 3))
+        axis = face // 2
+        points[:, axis] = 1.0 - 2.0 * (face % 2)
+        points[:, (axis + 1) % 3] = s0 + st[:, 0] * size
+        points[:, (axis + 2) % 3] = t0 + st[:, 1] * size
+        points /= np.linalg.norm(points, axis=1, keepdims=True)
+        assert np.linalg.norm(points - centre, axis=1).max() <= 2.0 * half_chord
+        assert 2.0 * half_chord <= 1.01 * np.linalg.norm(points - centre, axis=1).max() + 1e-15  # not vacuous
 
 
 @pytest.mark.parametrize("k", [0, 1, 2])

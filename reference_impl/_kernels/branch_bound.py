@@ -77,6 +77,14 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k, scratch):
     -------
     float
     """
+    return _cap_lower_bound(u0, rho, np.sin(0.5 * rho), c, r, L, ne, S, k, scratch)
+
+
+@njit(cache=True)
+def _cap_lower_bound(u0, rho, half_chord, c, r, L, ne, S, k, scratch):
+    """:func:`cell_lower_bound` of the cap whose half chord is ``half_chord = sin(rho / 2)``: its cosine
+    and sine follow without trigonometry (``rho`` itself is read only where a kink circle crosses the
+    cap, and may be 0 when ``k == 0``)."""
     w = scratch[0]
     v = scratch[1]
     signs = scratch[2]
@@ -88,19 +96,20 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k, scratch):
         y0 = L[e, 0, 0] * u0[0] + L[e, 1, 0] * u0[1] + L[e, 2, 0] * u0[2]
         y1 = L[e, 0, 1] * u0[0] + L[e, 1, 1] * u0[1] + L[e, 2, 1] * u0[2]
         y2 = L[e, 0, 2] * u0[0] + L[e, 1, 2] * u0[1] + L[e, 2, 2] * u0[2]
-        ny = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+        inv = 1.0 / np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
         for i in range(3):
-            w[i] += (L[e, i, 0] * y0 + L[e, i, 1] * y1 + L[e, i, 2] * y2) / ny
-    chord = 2.0 * np.sin(0.5 * rho)
-    cr = np.cos(rho)
-    sr = np.sin(rho)
+            w[i] += (L[e, i, 0] * y0 + L[e, i, 1] * y1 + L[e, i, 2] * y2) * inv
+    chord = 2.0 * half_chord
+    cr = 1.0 - 2.0 * half_chord * half_chord
+    sr = 2.0 * half_chord * np.sqrt(1.0 - half_chord * half_chord)
     npts = 0
     # a segment whose kink circle misses the cap has one sign on all of it: only the sign patterns
     # that agree with those can reach the minimum (``fixed``: such segments' bits; ``negative``: the
     # bits of those negative there)
     fixed = 0
     negative = 0
-    miss = np.sin(min(rho * (1.0 + CHORD_SLACK) + 1e-15, 0.5 * np.pi))
+    # sin(rho (1 + slack) + 1e-15) <= sin(rho) + 2 slack sin(rho) + 1e-15 (rho <= pi sin(rho) / 2)
+    miss = min(1.0, sr * (1.0 + 2.0 * CHORD_SLACK) + 1e-15)
     for j in range(k):
         sn = norm3(S[j])
         sh0, sh1, sh2 = S[j, 0] / sn, S[j, 1] / sn, S[j, 2] / sn
@@ -203,22 +212,23 @@ def _face_point(face, s, t, out):
     out[axis] = 1.0 - 2.0 * (face % 2)
     out[(axis + 1) % 3] = s
     out[(axis + 2) % 3] = t
-    n = norm3(out)
+    inv = 1.0 / norm3(out)
     for i in range(3):
-        out[i] /= n
+        out[i] *= inv
 
 
 @njit(cache=True)
 def _cell_cap(face, s0, t0, size, centre, corner):
-    """Centre (written to ``centre``) and angular radius of the cap holding a cube-face cell."""
+    """Centre (written to ``centre``) and half chord ``sin(rho / 2)`` of the cap of angular radius
+    ``rho`` that holds a cube-face cell (rounded up)."""
     _face_point(face, s0 + 0.5 * size, t0 + 0.5 * size, centre)
-    chord = 0.0
+    chord2 = 0.0
     for cs in (0.0, 1.0):
         for ct in (0.0, 1.0):
             _face_point(face, s0 + cs * size, t0 + ct * size, corner)
             d0, d1, d2 = corner[0] - centre[0], corner[1] - centre[1], corner[2] - centre[2]
-            chord = max(chord, np.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
-    return 2.0 * np.arcsin(min(1.0, 0.5 * chord)) * (1.0 + 1e-12) + 1e-16
+            chord2 = max(chord2, d0 * d0 + d1 * d1 + d2 * d2)
+    return min(1.0, 0.5 * np.sqrt(chord2)) * (1.0 + 2e-12) + 1e-16
 
 
 @njit(cache=True)
@@ -277,13 +287,18 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
     cells = np.empty((HEAP_CAPACITY, 4))  # face, s0, t0, size
     n = np.intp(0)  # not a literal 0: numba would compile the callees once more, for Literal[int](0)
     scratch = np.empty((18, 3))
+    # sine and cosine of half of each cap's radius (shrunk by a relative 1e-9) for the cells' test
+    cap_half = np.empty((caps.shape[0], 2))
+    for q in range(caps.shape[0]):
+        cap_half[q, 0] = np.sin(0.5 * caps[q] * (1.0 - 1e-9))
+        cap_half[q, 1] = np.cos(0.5 * caps[q] * (1.0 - 1e-9))
     examined = 0
     step = 2.0 / START_CELLS
     for face in range(6):
         for a in range(START_CELLS):
             for b in range(START_CELLS):
                 lb, best = _examine(face, -1.0 + a * step, -1.0 + b * step, step, c, r, L, ne, S, k, best,
-                                    ubest, tol, scratch, cap_centres, caps)
+                                    ubest, tol, scratch, cap_centres, caps, cap_half)
                 examined += 1
                 if best < stop_below:
                     return best, STOPPED, examined
@@ -305,7 +320,7 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
         for cs in (0.0, 1.0):
             for ct in (0.0, 1.0):
                 clb, best = _examine(face, s0 + cs * half, t0 + ct * half, half, c, r, L, ne, S, k, best,
-                                     ubest, tol, scratch, cap_centres, caps)
+                                     ubest, tol, scratch, cap_centres, caps, cap_half)
                 examined += 1
                 if best < stop_below:
                     return best, STOPPED, examined
@@ -315,18 +330,28 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
 
 
 @njit(cache=True)
-def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centres, caps):
+def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centres, caps, cap_half):
     """Bound a cell and, unless the bound discards it, probe it (its centre and the nearest points of
-    the kink circles through it).
+    the kink circles through it). ``cap_half`` (m, 2): the sine and cosine of half of each cap's radius.
 
     Returns ``(lower_bound, best)``; the bound is ``inf`` for a cell inside a proven cap."""
     centre = scratch[16]
     probe = scratch[17]
-    rho = _cell_cap(face, s0, t0, size, centre, probe)
+    half_chord = _cell_cap(face, s0, t0, size, centre, probe)
+    half_cos = np.sqrt(1.0 - half_chord * half_chord)
     for q in range(caps.shape[0]):
-        if caps[q] > 0.0 and np.arccos(min(1.0, dot3(centre, cap_centres[q]))) + rho <= caps[q] * (1.0 - 1e-9):
+        if not caps[q] > 0.0:
+            continue
+        # inside when angle(centre, cap centre) + rho <= cap, in half angles (no trigonometry per cell):
+        # sin(angle / 2) = |centre - cap centre| / 2 <= sin(cap / 2) cos(rho / 2) - cos(cap / 2) sin(rho / 2)
+        lim = cap_half[q, 0] * half_cos - cap_half[q, 1] * half_chord - 1e-16
+        d0 = centre[0] - cap_centres[q, 0]
+        d1 = centre[1] - cap_centres[q, 1]
+        d2 = centre[2] - cap_centres[q, 2]
+        if lim > 0.0 and 0.25 * (d0 * d0 + d1 * d1 + d2 * d2) <= lim * lim:
             return np.inf, best
-    lb = cell_lower_bound(centre, rho, c, r, L, ne, S, k, scratch)
+    rho = 2.0 * np.arcsin(half_chord) if k > 0 else 0.0
+    lb = _cap_lower_bound(centre, rho, half_chord, c, r, L, ne, S, k, scratch)
     if lb >= best - tol:
         return lb, best  # discarded: no point of it can lower the best by more than tol, so no probe
     best = _probe(centre, c, r, L, ne, S, k, best, ubest, 1e-3 * tol)
@@ -335,7 +360,7 @@ def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, c
     for j in range(k):
         sn = norm3(S[j])
         us = dot3(S[j], centre) / sn
-        if abs(us) < np.sin(min(rho, 1.5)):
+        if abs(us) < 2.0 * half_chord * half_cos:  # sin(rho)
             for i in range(3):
                 probe[i] = centre[i] - us * S[j, i] / sn
             best = _probe(probe, c, r, L, ne, S, k, best, ubest, 1e-3 * tol)

@@ -410,8 +410,9 @@ NEW_BASIN = 1e-9
 NORM_THIRD = 1.1547005383792517
 #: Fraction of ``3 mu / K3`` used as the cap's chart radius (below 3, the cubic term never wins).
 CAP_FRACTION = 2.9
-#: Chart radii tried for the cap (1, 1/2, 1/4, ...).
+#: Chart radii tried for the cap (1, 1/2, 1/4, ...), then bisection steps between the last two.
 CAP_HALVINGS = 24
+CAP_BISECTIONS = 6
 #: Segments within this sine of their kink circle count as on it (their multiplier enters).
 ON_KINK_SINE = 1e-9
 #: Kink circles crossing at a smaller sine than this get no corner cap.
@@ -498,8 +499,7 @@ def local_cap(c, r, L, ne, S, k, u, tol):
     if not mu > 0.0:
         return kink
     gt = np.sqrt(g1 * g1 + g2 * g2)
-    # the largest tau of a halving sequence with tau <= 2.9 mu / K3(tau) (K3 grows with tau, so the
-    # test is monotone)
+    # the largest tau with tau <= 2.9 mu / K3(tau) (K3 grows with tau, so the test is monotone)
     tau = 1.0
     for _ in range(CAP_HALVINGS):
         if tau <= CAP_FRACTION * mu / _third_derivative_bound(abs(val), ne, dmax, dmin, yu, tau):
@@ -509,6 +509,15 @@ def local_cap(c, r, L, ne, S, k, u, tol):
         return kink
     if not gt * tau <= 0.5 * tol:
         return kink
+    # then bisection between the passing tau and the failing 2 tau (the gradient's test is monotone too)
+    hi = 2.0 * tau if tau < 1.0 else tau
+    for _ in range(CAP_BISECTIONS):
+        mid = 0.5 * (tau + hi)
+        if gt * mid <= 0.5 * tol and mid <= CAP_FRACTION * mu / _third_derivative_bound(abs(val), ne, dmax, dmin,
+                                                                                         yu, mid):
+            tau = mid
+        else:
+            hi = mid
     return max(kink, np.arctan(tau))
 
 
@@ -598,14 +607,30 @@ def _kink_cap(u, w, L, ne, s, tol, g, Hm, e1, e2):
     if not a11 > 0.0:
         return 0.0
     defect = abs(dot3(s, u))
+    # every condition of the cap is monotone in tau: halving from 1, then bisection between the last two
     tau = 1.0
     for _ in range(CAP_HALVINGS):
-        k3 = _third_derivative_bound(abs(val) + defect, ne, dmax, dmin, yu, tau)
-        if tau <= CAP_FRACTION * a11 / k3 and lam >= tau * (abs(a12) + 0.5 * max(0.0, -a22) + k3 * tau / 6.0) \
-                and abs(g_along) * tau <= 0.25 * tol and defect * (1.0 + np.sqrt(1.0 + tau * tau)) <= 0.25 * tol:
-            return np.arctan(tau)
+        if _kink_cap_holds(tau, val, defect, ne, dmax, dmin, yu, a11, a12, a22, lam, g_along, tol):
+            break
         tau *= 0.5
-    return 0.0
+    else:
+        return 0.0
+    hi = 2.0 * tau if tau < 1.0 else tau
+    for _ in range(CAP_BISECTIONS):
+        mid = 0.5 * (tau + hi)
+        if _kink_cap_holds(mid, val, defect, ne, dmax, dmin, yu, a11, a12, a22, lam, g_along, tol):
+            tau = mid
+        else:
+            hi = mid
+    return np.arctan(tau)
+
+
+@njit(cache=True, inline="always")
+def _kink_cap_holds(tau, val, defect, ne, dmax, dmin, yu, a11, a12, a22, lam, g_along, tol):
+    """The conditions of :func:`_kink_cap` on the chart radius ``tau``."""
+    k3 = _third_derivative_bound(abs(val) + defect, ne, dmax, dmin, yu, tau)
+    return (tau <= CAP_FRACTION * a11 / k3 and lam >= tau * (abs(a12) + 0.5 * max(0.0, -a22) + k3 * tau / 6.0)
+            and abs(g_along) * tau <= 0.25 * tol and defect * (1.0 + np.sqrt(1.0 + tau * tau)) <= 0.25 * tol)
 
 
 @njit(cache=True)
