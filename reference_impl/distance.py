@@ -41,13 +41,13 @@ def pack(shape: Shape) -> tuple[np.ndarray, ...]:
     """
     arrays = shape.arrays()
     n = len(shape)
-    eye = np.broadcast_to(np.eye(3), (n, 3, 3))
-    ones = np.ones((n, 3))
     if isinstance(shape, Sphere):
-        return (arrays["center"], arrays["radius"], np.zeros(n, bool), eye, ones, np.zeros((n, 3)))
+        return (arrays["center"], arrays["radius"], np.zeros(n, bool), _identities(n), np.ones((n, 3)),
+                np.zeros((n, 3)))
     if isinstance(shape, Capsule):
         a, b = arrays["a"], arrays["b"]
-        return (0.5 * (a + b), arrays["radius"], np.zeros(n, bool), eye, ones, 0.5 * (b - a))
+        return (0.5 * (a + b), arrays["radius"], np.zeros(n, bool), _identities(n), np.ones((n, 3)),
+                0.5 * (b - a))
     if isinstance(shape, Ellipsoid):
         return (arrays["center"], np.zeros(n), np.ones(n, bool), arrays["rotation"], arrays["semi_axes"],
                 np.zeros((n, 3)))
@@ -56,6 +56,11 @@ def pack(shape: Shape) -> tuple[np.ndarray, ...]:
         return (arrays["center"], np.zeros(n), np.ones(n, bool), R, arrays["semi_axes"],
                 arrays["half_length"][:, None] * R[:, :, 2])
     raise ValueError(f"signed_distance: unsupported shape type {type(shape).__name__}")
+
+
+def _identities(n: int) -> np.ndarray:
+    """``n`` identity rotations (a broadcast view: no memory per row)."""
+    return np.broadcast_to(np.eye(3), (n, 3, 3))
 
 
 def pack_posed(center, rotation, semi_axes, half_length, radius, elliptic, segment) -> tuple[np.ndarray, ...]:
@@ -129,6 +134,9 @@ def kernel_arrays(arrays) -> list[np.ndarray]:
     """
     views = []
     for x in arrays:
+        if isinstance(x, np.ndarray) and x.flags.c_contiguous and not x.flags.writeable:
+            views.append(x)  # a shape's own array: already what the kernels take
+            continue
         v = np.ascontiguousarray(x).view()
         v.setflags(write=False)
         views.append(v)
