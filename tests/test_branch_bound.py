@@ -8,7 +8,7 @@ that straddle one or two kink circles and tiny caps.
 import numpy as np
 import pytest
 
-from reference_impl._kernels.branch_bound import _cell_cap, cell_lower_bound
+from reference_impl._kernels.branch_bound import _cell_cap, cell_lower_bound, taylor_cell_bound
 
 
 def _problem(rng, k):
@@ -61,6 +61,73 @@ def test_cell_bound_is_below_every_sample_of_its_cap(k):
         assert lb <= h.min() + 1e-14, f"bound {lb!r} above a sample {h.min()!r} (rho = {rho:.3g})"
         worst = min(worst, h.min() - lb)
     assert worst < 1e-3  # and it is not vacuous
+
+
+def _semi_axes(L):
+    norms = np.linalg.norm(L, axis=1)  # column norms of each L[e]
+    return norms.max(axis=1), norms.min(axis=1)
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_second_order_bound_is_below_every_sample_of_its_cap(k):
+    """The second-order cell bound (Taylor with a third-order remainder and a trust-region minimum), on
+    caps anywhere, on kink circles and near local minima, from tiny to a third of a radian."""
+    rng = np.random.default_rng(20 + k)
+    scratch = np.empty((18, 3))
+    applied = 0
+    tighter = 0
+    for trial in range(300):
+        if trial % 3 == 0:
+            c, r, L, S, u0, _best = _local_minimum(rng, k)
+        else:
+            c, r, L, S = _problem(rng, k)
+            c *= 0.25  # mostly penetrating: F > 0 where the bound applies
+            u0 = rng.normal(size=3)
+            if k and rng.uniform() < 0.5:
+                u0 -= (u0 @ S[0]) / (S[0] @ S[0]) * S[0]  # centred on a kink circle
+                u0 += rng.normal(size=3) * 1e-3
+            u0 /= np.linalg.norm(u0)
+        rho = float(10 ** rng.uniform(-6, np.log10(0.35)))
+        dmax, dmin = _semi_axes(L)
+        lb = taylor_cell_bound(u0, np.sin(0.5 * rho), c, r, L, 2, S, k, dmax, dmin)
+        if lb == -np.inf:
+            continue
+        applied += 1
+        h = _h(_cap_samples(rng, u0, rho, 4000), c, r, L, S, k)
+        assert lb <= h.min() + 1e-14, f"bound {lb!r} above a sample {h.min()!r} (rho = {rho:.3g})"
+        tighter += lb > cell_lower_bound(u0, rho, c, r, L, 2, S, k, scratch)
+    assert applied > 150 and tighter > applied / 2  # it applies, and it is the tighter one mostly
+
+
+def test_second_order_bound_is_exact_to_second_order():
+    """Around a smooth point the bound is within O(rho^3) of the cap's minimum (on its rim, where the
+    gradient points out: sampled densely there), where the first-order bound is O(rho^2) away."""
+    rng = np.random.default_rng(30)
+    scratch = np.empty((18, 3))
+    checked = 0
+    for _ in range(40):
+        c, r, L, S = _problem(rng, 0)
+        c *= 0.25
+        u0 = rng.normal(size=3)
+        u0 /= np.linalg.norm(u0)
+        dmax, dmin = _semi_axes(L)
+        t1 = np.cross(u0, [0.3, -0.5, 0.8])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(u0, t1)
+        phi = np.linspace(0.0, 2.0 * np.pi, 200_001)
+        gaps, first = [], []
+        for rho in (4e-3, 1e-3):
+            lb = taylor_cell_bound(u0, np.sin(0.5 * rho), c, r, L, 2, S, 0, dmax, dmin)
+            rim = np.cos(rho) * u0 + np.sin(rho) * (np.cos(phi)[:, None] * t1 + np.sin(phi)[:, None] * t2)
+            least = min(_h(rim, c, r, L, S, 0).min(), _h(_cap_samples(rng, u0, rho, 2000), c, r, L, S, 0).min())
+            gaps.append(least - lb)
+            first.append(least - cell_lower_bound(u0, rho, c, r, L, 2, S, 0, scratch))
+        if gaps[0] == np.inf:
+            continue
+        checked += 1
+        assert gaps[1] <= gaps[0] / 30.0 + 1e-13, gaps  # a quarter of rho: 1/64 at third order
+        assert gaps[1] <= first[1] / 10.0 + 1e-13, (gaps, first)
+    assert checked > 20
 
 
 def test_a_cells_cap_holds_the_whole_cell():

@@ -14,6 +14,7 @@ from numba import njit
 
 from ..tolerance import tol
 from .h_value import support_value
+from .segments import perpendicular_unit
 from .vec import dot3, norm3
 
 #: Cube-face cells per side at the start (6 * 3 * 3 = 54 cells of angular radius < 0.45 rad).
@@ -206,6 +207,159 @@ def _cap_lower_bound(u0, rho, half_chord, c, r, L, ne, S, k, scratch):
     return r + lb
 
 
+#: Third derivative of the Euclidean norm along a line, at unit distance and unit speed, at most.
+NORM_THIRD = 1.1547005383792517  # 2 / sqrt(3)
+#: Newton steps on the multiplier of the trust-region bound (any multiplier gives a valid bound).
+TRUST_STEPS = 6
+
+
+@njit(cache=True)
+def taylor_cell_bound(u0, half_chord, c, r, L, ne, S, k, dmax, dmin):
+    """Second-order lower bound of ``H`` over the cap of half chord ``sin(rho / 2)`` around the unit
+    ``u0`` (``-inf`` where it does not apply: ``F(u0) < 0``, or ``rho > pi / 3``).
+
+    In the chart ``v = (u0 + t) / |u0 + t|``, ``t`` perpendicular to ``u0`` and ``|t| <= tau = tan(rho)``,
+    ``H(v) >= r + m`` iff ``phi(t) = F(u0 + t) - m |u0 + t| >= 0`` for the positively homogeneous
+    ``F = H - r``. The segments whose kink circle misses the cap have one sign on it and are linear;
+    one whose circle crosses it enters by its minorant ``xi s . v`` (``|xi| <= 1``, chosen to cancel the
+    tangential gradient along it at ``u0``). By Taylor's theorem, with ``g`` and ``A`` the tangential
+    gradient and Hessian of ``F`` at ``u0`` and ``K3`` a bound of the ellipsoid terms' third
+    derivatives on the chart's disc (as in :func:`support.local_cap`), for ``m <= F(u0)`` and
+    ``F(u0) >= 0`` (``m |u0 + t| <= m (1 + |t|^2 / 2)`` for ``m >= 0``, ``<= m`` otherwise),
+
+        phi(t) >= F(u0) - m + g . t + t^T (A - F(u0) I) t / 2 - K3 tau^3 / 6,
+
+    so ``m = F(u0) + T - K3 tau^3 / 6`` is a bound, ``T`` a lower bound of the trust-region problem
+    ``min_{|t| <= tau} g . t + t^T B t / 2`` (:func:`_trust_region_bound`). Exact to second order where
+    :func:`cell_lower_bound` is exact to first: near a flat minimum the search's cells stop splitting
+    much sooner.
+
+    Parameters
+    ----------
+    u0 : array, shape (3,)
+    half_chord : float
+        ``sin(rho / 2)`` of the cap's angular radius ``rho``.
+    c, r, L, ne, S, k
+        As in :func:`cell_lower_bound`.
+    dmax, dmin : arrays, shape (ne,)
+        The largest and least semi-axis of each ellipsoid (the column norms of ``L[e]``).
+
+    Returns
+    -------
+    float
+    """
+    cq = np.sqrt(1.0 - half_chord * half_chord)
+    sr = 2.0 * half_chord * cq
+    cr = 1.0 - 2.0 * half_chord * half_chord
+    if not cr >= 0.5:
+        return -np.inf
+    tau = sr / cr * (1.0 + 1e-12) + 1e-300
+    a0, a1, a2 = perpendicular_unit(u0[0], u0[1], u0[2])
+    b0, b1, b2 = u0[1] * a2 - u0[2] * a1, u0[2] * a0 - u0[0] * a2, u0[0] * a1 - u0[1] * a0
+    # the smooth part's gradient: the centre, the segments of one sign on the cap, the ellipsoids; the
+    # ellipsoid terms' Hessian in the basis a, b; K3; the size the rounding is relative to
+    gx, gy, gz = c[0], c[1], c[2]
+    crossing = 0
+    for j in range(k):
+        sn = norm3(S[j])
+        us = (S[j, 0] * u0[0] + S[j, 1] * u0[1] + S[j, 2] * u0[2]) / sn
+        if abs(us) <= sr * (1.0 + 2.0 * CHORD_SLACK) + 1e-15:
+            crossing |= 1 << j
+            continue
+        sg = 1.0 if us > 0.0 else -1.0
+        gx, gy, gz = gx + sg * S[j, 0], gy + sg * S[j, 1], gz + sg * S[j, 2]
+    A11, A12, A22 = 0.0, 0.0, 0.0
+    k3 = 0.0
+    size = abs(r)
+    for e in range(ne):
+        y0 = L[e, 0, 0] * u0[0] + L[e, 1, 0] * u0[1] + L[e, 2, 0] * u0[2]
+        y1 = L[e, 0, 1] * u0[0] + L[e, 1, 1] * u0[1] + L[e, 2, 1] * u0[2]
+        y2 = L[e, 0, 2] * u0[0] + L[e, 1, 2] * u0[1] + L[e, 2, 2] * u0[2]
+        ny = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+        inv = 1.0 / ny
+        gx += (L[e, 0, 0] * y0 + L[e, 0, 1] * y1 + L[e, 0, 2] * y2) * inv
+        gy += (L[e, 1, 0] * y0 + L[e, 1, 1] * y1 + L[e, 1, 2] * y2) * inv
+        gz += (L[e, 2, 0] * y0 + L[e, 2, 1] * y1 + L[e, 2, 2] * y2) * inv
+        pa0 = L[e, 0, 0] * a0 + L[e, 1, 0] * a1 + L[e, 2, 0] * a2
+        pa1 = L[e, 0, 1] * a0 + L[e, 1, 1] * a1 + L[e, 2, 1] * a2
+        pa2 = L[e, 0, 2] * a0 + L[e, 1, 2] * a1 + L[e, 2, 2] * a2
+        pb0 = L[e, 0, 0] * b0 + L[e, 1, 0] * b1 + L[e, 2, 0] * b2
+        pb1 = L[e, 0, 1] * b0 + L[e, 1, 1] * b1 + L[e, 2, 1] * b2
+        pb2 = L[e, 0, 2] * b0 + L[e, 1, 2] * b1 + L[e, 2, 2] * b2
+        ha = (y0 * pa0 + y1 * pa1 + y2 * pa2) * inv
+        hb = (y0 * pb0 + y1 * pb1 + y2 * pb2) * inv
+        A11 += (pa0 * pa0 + pa1 * pa1 + pa2 * pa2 - ha * ha) * inv
+        A22 += (pb0 * pb0 + pb1 * pb1 + pb2 * pb2 - hb * hb) * inv
+        A12 += (pa0 * pb0 + pa1 * pb1 + pa2 * pb2 - ha * hb) * inv
+        low = max(dmin[e], ny - dmax[e] * tau)
+        if not low > 0.0:
+            return -np.inf
+        k3 += dmax[e] * dmax[e] * dmax[e] / (low * low)
+        size += ny + dmax[e] * dmax[e] / low
+    for j in range(k):
+        if not (crossing >> j) & 1:
+            continue
+        su = S[j, 0] * u0[0] + S[j, 1] * u0[1] + S[j, 2] * u0[2]
+        t0, t1, t2 = S[j, 0] - su * u0[0], S[j, 1] - su * u0[1], S[j, 2] - su * u0[2]
+        tt = t0 * t0 + t1 * t1 + t2 * t2
+        gu = gx * u0[0] + gy * u0[1] + gz * u0[2]
+        q = (gx - gu * u0[0]) * t0 + (gy - gu * u0[1]) * t1 + (gz - gu * u0[2]) * t2
+        xi = min(1.0, max(-1.0, -q / tt)) if tt > 0.0 else 0.0
+        gx, gy, gz = gx + xi * S[j, 0], gy + xi * S[j, 1], gz + xi * S[j, 2]
+    # F(u0) = grad . u0 (homogeneity)
+    f0 = gx * u0[0] + gy * u0[1] + gz * u0[2]
+    if not f0 >= 0.0:
+        return -np.inf
+    size += f0
+    g1 = gx * a0 + gy * a1 + gz * a2
+    g2 = gx * b0 + gy * b1 + gz * b2
+    k3 *= NORM_THIRD
+    trust = _trust_region_bound(g1, g2, A11 - f0, A12, A22 - f0, tau)
+    # rounding: the data are exact to ulps of size (the Hessian's entries are at most of order size)
+    slack = 1e-13 * (size + abs(trust)) + 1e-14 * (abs(g1) + abs(g2)) * tau
+    return r + f0 + trust - k3 * tau * tau * tau / 6.0 - slack
+
+
+@njit(cache=True)
+def _trust_region_bound(g1, g2, B11, B12, B22, tau):
+    """A lower bound of ``min_{|t| <= tau} g . t + t^T B t / 2`` for a symmetric 2 x 2 ``B``.
+
+    Weak duality: for any ``nu >= 0`` with ``B + nu I`` positive definite the minimum is at least
+    ``-g^T (B + nu I)^{-1} g / 2 - nu tau^2 / 2``; Newton steps on ``1 / |(B + nu I)^{-1} g| = 1 / tau`` (the
+    secular equation, nearly linear in ``nu``) make it exact at convergence. ``-inf`` if ``B`` or ``g`` is
+    not finite."""
+    least = 0.5 * (B11 + B22) - np.sqrt(0.25 * (B11 - B22) * (B11 - B22) + B12 * B12)
+    floor = max(0.0, -least)
+    if least > 0.0:
+        det = B11 * B22 - B12 * B12
+        t1 = (B22 * g1 - B12 * g2) / det
+        t2 = (B11 * g2 - B12 * g1) / det
+        if t1 * t1 + t2 * t2 <= tau * tau:
+            return -0.5 * (g1 * t1 + g2 * t2)  # the unconstrained minimum is inside the disc
+    nu = floor + 1e-10 * (abs(B11) + abs(B22) + abs(B12)) + 1e-300
+    for _ in range(TRUST_STEPS):
+        p11, p22 = B11 + nu, B22 + nu
+        det = p11 * p22 - B12 * B12
+        t1 = (p22 * g1 - B12 * g2) / det
+        t2 = (p11 * g2 - B12 * g1) / det
+        tn2 = t1 * t1 + t2 * t2
+        if not tn2 > 0.0:
+            break
+        # d|t|/dnu = -t . (B + nu I)^{-1} t / |t|
+        s1 = (p22 * t1 - B12 * t2) / det
+        s2 = (p11 * t2 - B12 * t1) / det
+        tn = np.sqrt(tn2)
+        if abs(tn - tau) <= 1e-7 * tau:
+            break  # converged: the dual falls short of the minimum by O(nu (|t| - tau)^2)
+        nxt = nu - (1.0 / tn - 1.0 / tau) * tn2 * tn / (t1 * s1 + t2 * s2)
+        nu = nxt if nxt > floor else 0.5 * (nu + floor)
+    p11, p22 = B11 + nu, B22 + nu
+    det = p11 * p22 - B12 * B12
+    if not (p11 > 0.0 and det > 0.0):
+        return -np.inf
+    return -0.5 * (p22 * g1 * g1 - 2.0 * B12 * g1 * g2 + p11 * g2 * g2) / det - 0.5 * nu * tau * tau
+
+
 @njit(cache=True, inline="always")
 def _face_point(face, s, t, out):
     axis = face // 2
@@ -287,6 +441,15 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
     cells = np.empty((HEAP_CAPACITY, 4))  # face, s0, t0, size
     n = np.intp(0)  # not a literal 0: numba would compile the callees once more, for Literal[int](0)
     scratch = np.empty((18, 3))
+    # each ellipsoid's largest and least semi-axis (the second-order bound's third derivatives)
+    axes = np.empty((2, ne))
+    for e in range(ne):
+        axes[0, e] = 0.0
+        axes[1, e] = np.inf
+        for a in range(3):
+            d = np.sqrt(L[e, 0, a] * L[e, 0, a] + L[e, 1, a] * L[e, 1, a] + L[e, 2, a] * L[e, 2, a])
+            axes[0, e] = max(axes[0, e], d)
+            axes[1, e] = min(axes[1, e], d)
     # sine and cosine of half of each cap's radius (shrunk by a relative 1e-9) for the cells' test
     cap_half = np.empty((caps.shape[0], 2))
     for q in range(caps.shape[0]):
@@ -298,7 +461,7 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
         for a in range(START_CELLS):
             for b in range(START_CELLS):
                 lb, best = _examine(face, -1.0 + a * step, -1.0 + b * step, step, c, r, L, ne, S, k, best,
-                                    ubest, tol, scratch, cap_centres, caps, cap_half)
+                                    ubest, tol, scratch, cap_centres, caps, cap_half, axes)
                 examined += 1
                 if best < stop_below:
                     return best, STOPPED, examined
@@ -320,7 +483,7 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
         for cs in (0.0, 1.0):
             for ct in (0.0, 1.0):
                 clb, best = _examine(face, s0 + cs * half, t0 + ct * half, half, c, r, L, ne, S, k, best,
-                                     ubest, tol, scratch, cap_centres, caps, cap_half)
+                                     ubest, tol, scratch, cap_centres, caps, cap_half, axes)
                 examined += 1
                 if best < stop_below:
                     return best, STOPPED, examined
@@ -330,9 +493,11 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
 
 
 @njit(cache=True)
-def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centres, caps, cap_half):
+def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centres, caps, cap_half, axes):
     """Bound a cell and, unless the bound discards it, probe it (its centre and the nearest points of
-    the kink circles through it). ``cap_half`` (m, 2): the sine and cosine of half of each cap's radius.
+    the kink circles through it). ``cap_half`` (m, 2): the sine and cosine of half of each cap's radius;
+    ``axes`` (2, ne): each ellipsoid's largest and least semi-axis. The first-order bound first; the
+    second-order one (about as costly again) only where that does not discard the cell.
 
     Returns ``(lower_bound, best)``; the bound is ``inf`` for a cell inside a proven cap."""
     centre = scratch[16]
@@ -352,6 +517,8 @@ def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, c
             return np.inf, best
     rho = 2.0 * np.arcsin(half_chord) if k > 0 else 0.0
     lb = _cap_lower_bound(centre, rho, half_chord, c, r, L, ne, S, k, scratch)
+    if lb < best - tol:
+        lb = max(lb, taylor_cell_bound(centre, half_chord, c, r, L, ne, S, k, axes[0], axes[1]))
     if lb >= best - tol:
         return lb, best  # discarded: no point of it can lower the best by more than tol, so no probe
     best = _probe(centre, c, r, L, ne, S, k, best, ubest, 1e-3 * tol)
