@@ -8,7 +8,7 @@ that straddle one or two kink circles and tiny caps.
 import numpy as np
 import pytest
 
-from reference_impl._kernels.branch_bound import _cell_cap, cell_lower_bound, taylor_cell_bound
+from reference_impl._kernels.branch_bound import _cell_cap, _trust_region_bound, cell_lower_bound, taylor_cell_bound
 
 
 def _problem(rng, k):
@@ -128,6 +128,42 @@ def test_second_order_bound_is_exact_to_second_order():
         assert gaps[1] <= gaps[0] / 30.0 + 1e-13, gaps  # a quarter of rho: 1/64 at third order
         assert gaps[1] <= first[1] / 10.0 + 1e-13, (gaps, first)
     assert checked > 20
+
+
+def _disc_minimum(g, B, tau):
+    """``min_{|t| <= tau} g . t + t^T B t / 2`` sampled densely (rim and interior)."""
+    phi = np.linspace(0.0, 2.0 * np.pi, 100_001)
+    grid_r, grid_phi = np.meshgrid(tau * np.sqrt(np.linspace(0.0, 1.0, 300)), np.linspace(0.0, 2.0 * np.pi, 721))
+    rad = np.concatenate([np.full(phi.size, tau), grid_r.ravel()])
+    ang = np.concatenate([phi, grid_phi.ravel()])
+    T = rad[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+    return float((T @ g + 0.5 * np.einsum("ni,ij,nj->n", T, B, T)).min())
+
+
+def test_trust_region_bound_is_a_bound_on_hard_and_degenerate_problems():
+    """Definite, indefinite, singular, ill-conditioned and hard-case (gradient orthogonal to the least
+    eigenvector) problems: never above the minimum, close to it, and no exception on non-finite data."""
+    rng = np.random.default_rng(40)
+    cases = []
+    for _ in range(60):
+        q, _r = np.linalg.qr(rng.normal(size=(2, 2)))
+        lam = rng.normal(size=2) * 10.0 ** rng.uniform(-3, 1, 2)
+        cases.append((rng.normal(size=2), lam))
+    cases += [(np.array([0.0, 1.0]), np.array([-1.0, 2.0])), (np.array([0.0, 1e-12]), np.array([-1.0, 2.0])),
+              (np.array([1.0, 0.0]), np.array([0.0, 0.0])), (np.array([1e-3, 1.0]), np.array([1e-14, 1.0])),
+              (np.array([0.0, 0.0]), np.array([-2.0, -1.0])), (np.array([0.3, -0.2]), np.array([5.0, 5.0]))]
+    for n, (g, lam) in enumerate(cases):
+        q, _r = np.linalg.qr(np.random.default_rng(n).normal(size=(2, 2)))
+        B = q @ np.diag(lam) @ q.T
+        g = q @ g
+        for tau in (1e-4, 0.05, 0.6):
+            lb = _trust_region_bound(g[0], g[1], B[0, 0], B[0, 1], B[1, 1], tau)
+            least = _disc_minimum(g, B, tau)
+            scale = abs(least) + np.abs(B).sum() * tau * tau + np.abs(g).sum() * tau
+            assert lb <= least + 1e-12 * scale, (g, lam, tau, lb, least)
+            assert lb >= least - 1e-4 * scale, (g, lam, tau, lb, least)
+    assert _trust_region_bound(np.nan, 0.0, 1.0, 0.0, 1.0, 0.1) == -np.inf
+    assert _trust_region_bound(1.0, 0.0, np.inf, 0.0, 1.0, 0.1) == -np.inf
 
 
 def test_a_cells_cap_holds_the_whole_cell():

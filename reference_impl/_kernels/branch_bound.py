@@ -209,11 +209,13 @@ def _cap_lower_bound(u0, rho, half_chord, c, r, L, ne, S, k, scratch):
 
 #: Third derivative of the Euclidean norm along a line, at unit distance and unit speed, at most.
 NORM_THIRD = 1.1547005383792517  # 2 / sqrt(3)
-#: Newton steps on the multiplier of the trust-region bound (any multiplier gives a valid bound).
+#: Newton steps on the multiplier of the trust-region bound (any multiplier gives a valid bound), and
+#: the least eigenvalue of ``B + nu I`` relative to ``|B|`` it keeps (its condition number at most 1e6).
 TRUST_STEPS = 6
+CONDITION_MARGIN = 1e-6
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def taylor_cell_bound(u0, half_chord, c, r, L, ne, S, k, dmax, dmin):
     """Second-order lower bound of ``H`` over the cap of half chord ``sin(rho / 2)`` around the unit
     ``u0`` (``-inf`` where it does not apply: ``F(u0) < 0``, or ``rho > pi / 3``).
@@ -316,27 +318,32 @@ def taylor_cell_bound(u0, half_chord, c, r, L, ne, S, k, dmax, dmin):
     k3 *= NORM_THIRD
     trust = _trust_region_bound(g1, g2, A11 - f0, A12, A22 - f0, tau)
     # rounding: the data are exact to ulps of size (the Hessian's entries are at most of order size)
-    slack = 1e-13 * (size + abs(trust)) + 1e-14 * (abs(g1) + abs(g2)) * tau
-    return r + f0 + trust - k3 * tau * tau * tau / 6.0 - slack
+    slack = 1e-13 * size + 1e-9 * abs(trust) + 1e-14 * (abs(g1) + abs(g2)) * tau
+    bound = r + f0 + trust - k3 * tau * tau * tau / 6.0 - slack
+    return bound if bound > -np.inf else -np.inf  # NaN from degenerate data: no bound
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _trust_region_bound(g1, g2, B11, B12, B22, tau):
     """A lower bound of ``min_{|t| <= tau} g . t + t^T B t / 2`` for a symmetric 2 x 2 ``B``.
 
     Weak duality: for any ``nu >= 0`` with ``B + nu I`` positive definite the minimum is at least
     ``-g^T (B + nu I)^{-1} g / 2 - nu tau^2 / 2``; Newton steps on ``1 / |(B + nu I)^{-1} g| = 1 / tau`` (the
-    secular equation, nearly linear in ``nu``) make it exact at convergence. ``-inf`` if ``B`` or ``g`` is
-    not finite."""
+    secular equation, nearly linear in ``nu``) make it exact at convergence. ``-inf`` where ``B + nu I`` is
+    not positive definite in floating point (the multiplier at the edge of its range, or data not finite);
+    divisions by zero on the way give inf or NaN, which the steps and that test reject."""
     least = 0.5 * (B11 + B22) - np.sqrt(0.25 * (B11 - B22) * (B11 - B22) + B12 * B12)
-    floor = max(0.0, -least)
-    if least > 0.0:
+    # B + nu I no worse conditioned than 1e6: its inverse's rounding stays within the caller's slack
+    # (and above 0 when B is: the linear term alone has its minimum at nu = |g| / tau)
+    margin = CONDITION_MARGIN * (abs(B11) + abs(B22) + 2.0 * abs(B12) + (abs(g1) + abs(g2)) / tau) + 1e-300
+    floor = max(0.0, margin - least)
+    if least >= margin:
         det = B11 * B22 - B12 * B12
         t1 = (B22 * g1 - B12 * g2) / det
         t2 = (B11 * g2 - B12 * g1) / det
         if t1 * t1 + t2 * t2 <= tau * tau:
             return -0.5 * (g1 * t1 + g2 * t2)  # the unconstrained minimum is inside the disc
-    nu = floor + 1e-10 * (abs(B11) + abs(B22) + abs(B12)) + 1e-300
+    nu = floor
     for _ in range(TRUST_STEPS):
         p11, p22 = B11 + nu, B22 + nu
         det = p11 * p22 - B12 * B12
@@ -352,12 +359,13 @@ def _trust_region_bound(g1, g2, B11, B12, B22, tau):
         if abs(tn - tau) <= 1e-7 * tau:
             break  # converged: the dual falls short of the minimum by O(nu (|t| - tau)^2)
         nxt = nu - (1.0 / tn - 1.0 / tau) * tn2 * tn / (t1 * s1 + t2 * s2)
-        nu = nxt if nxt > floor else 0.5 * (nu + floor)
+        nu = nxt if nxt > floor else floor
     p11, p22 = B11 + nu, B22 + nu
     det = p11 * p22 - B12 * B12
-    if not (p11 > 0.0 and det > 0.0):
+    if not (p11 > 0.0 and det > 0.0 and nu < np.inf):
         return -np.inf
-    return -0.5 * (p22 * g1 * g1 - 2.0 * B12 * g1 * g2 + p11 * g2 * g2) / det - 0.5 * nu * tau * tau
+    value = -0.5 * (p22 * g1 * g1 - 2.0 * B12 * g1 * g2 + p11 * g2 * g2) / det - 0.5 * nu * tau * tau
+    return value if value > -np.inf else -np.inf  # NaN: no bound
 
 
 @njit(cache=True, inline="always")

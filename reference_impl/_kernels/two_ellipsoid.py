@@ -937,10 +937,10 @@ def _aligned_twist(L, u0, u1, u2, reflect, Q):
 @njit(cache=True, error_model="numpy")
 def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work):
     """The largest :func:`inner_bound` over the schedule (each kept segment, nearest its kink circle
-    first; the aligned twists of :func:`_aligned_twist`, then a grid of twists and a golden-section
-    refinement of its best), stopping as soon as one reaches ``target``. With two segments, both
-    exact at the aligned twists as well; with a half-space ``h`` (see :func:`inner_bound`), only the
-    segment nearest its kink circle is kept, beside the half-space term.
+    first; the aligned twists of :func:`_aligned_twist`, then, for a pair without segments, a grid of
+    twists and a golden-section refinement of its best), stopping as soon as one reaches ``target``.
+    With two segments, both exact at the aligned twists as well; with a half-space ``h`` (see
+    :func:`inner_bound`), only the segment nearest its kink circle is kept, beside the half-space term.
 
     Returns ``(lower, g0, g1, g2)``: the bound and the direction of its inner body's minimum."""
     lower = -np.inf
@@ -979,6 +979,10 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
                     lower, g0, g1, g2 = lo, q0, q1, q2
                     if lower >= target:
                         return lower, g0, g1, g2
+        if k > 0:
+            # with a segment kept exact the grid's bodies mostly need the exhaustive one-ellipsoid solve,
+            # and seldom certify: on deep EC-EC pairs it cost a fifth of the time and certified no row
+            continue
         top = -np.inf
         top_twist = 0.0
         top_reflect = True
