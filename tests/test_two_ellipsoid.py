@@ -11,7 +11,8 @@ body; everything else falls back to the exhaustive search. Checked here:
   agrees with the exhaustive search run on the same pairs (the fallback forced);
 - it refuses every penetrating pair, and a certificate it cannot meet (negative tolerance);
 - the penetrating path agrees with the exhaustive search on the same families (plus barely
-  overlapping pairs) and the seeded sets, and which path answers each category (``fallback_counts``).
+  overlapping pairs) and the seeded sets, and which path answers each category (``fallback_counts``);
+- an ellipsoid with three equal semi-axes is answered as the ball (or capsule) it is.
 """
 
 from __future__ import annotations
@@ -205,7 +206,7 @@ def test_subnormal_half_length_is_no_segment_for_the_witnesses():
         assert np.linalg.norm(res.point_b - res.point_a - res.distance * res.normal) <= 1e-15
 
 
-PATHS = ("exhaustive", "separated", "penetrating", "two halves")
+PATHS = ("exhaustive", "separated", "penetrating", "two halves", "ball")
 
 
 def paths(A, B) -> np.ndarray:
@@ -214,7 +215,14 @@ def paths(A, B) -> np.ndarray:
     pB = [np.ascontiguousarray(x) for x in pack(B)]
     path = np.zeros(len(A), np.int64)
     fast_path_rows(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], CERTIFICATE_TOL, path)
+    # an ellipsoid with three equal semi-axes is a ball: the public call gives its rows to the kernels
+    # of round shapes
+    path[_spherical(pA[4]) | _spherical(pB[4])] = PATHS.index("ball")
     return path
+
+
+def _spherical(semi_axes):
+    return (semi_axes[:, 0] == semi_axes[:, 1]) & (semi_axes[:, 1] == semi_axes[:, 2])
 
 
 def fallback_counts(kinds, n=DEFAULT_N, seed=DEFAULT_SEED) -> dict[str, dict[str, int]]:
@@ -238,6 +246,42 @@ def _pairs_under_test(kinds, rng):
         ps = cached_pairs(*kinds, category, DEFAULT_N, DEFAULT_SEED)
         families[category] = (ps.A, ps.B)
     return families
+
+
+def test_a_spherical_ellipsoid_is_a_ball():
+    """An ellipsoid whose three semi-axes are equal is answered as the sphere it is (an elliptical
+    capsule: as the capsule), in the batch call and the indexed one, in both orders, near and in
+    contact: the same distance, witnesses and normal as the round shape, and the exhaustive
+    two-ellipsoid search's distance."""
+    rng = np.random.default_rng(11)
+    n = 300
+    rot = np.array([_random_rotation(rng) for _ in range(n)])
+    centers = rng.normal(size=(n, 3)) * 0.08
+    rho = rng.uniform(0.005, 0.08, n)
+    half = rng.uniform(0.0, 0.1, n)
+    other = ri.EllipticalCapsule(rng.normal(size=(n, 3)) * 0.08, np.array([_random_rotation(rng) for _ in range(n)]),
+                                 rng.uniform(0.005, 0.1, (n, 3)), rng.uniform(0.0, 0.1, n))
+    as_ellipsoid = ri.Ellipsoid(centers, rot, np.repeat(rho[:, None], 3, axis=1))
+    as_capsule_ec = ri.EllipticalCapsule(centers, rot, np.repeat(rho[:, None], 3, axis=1), half)
+    axis = rot[:, :, 2] * half[:, None]
+    for spherical, round_shape in ((as_ellipsoid, ri.Sphere(centers, rho)),
+                                   (as_capsule_ec, ri.Capsule(centers - axis, centers + axis, rho))):
+        for A, B, A_round, B_round in ((spherical, other, round_shape, other), (other, spherical, other, round_shape)):
+            got = ri.signed_distance(A, B)
+            want = ri.signed_distance(A_round, B_round)
+            np.testing.assert_allclose(got.distance, want.distance, rtol=0, atol=1e-12)
+            for field in ("point_a", "point_b", "normal"):
+                np.testing.assert_allclose(getattr(got, field), getattr(want, field), rtol=0, atol=1e-9)
+            volumes = ri.distance.pack_volumes(A, B)
+            idx = ri.distance.signed_distance_indexed(volumes, np.arange(n), n + np.arange(n))
+            np.testing.assert_allclose(idx.distance, want.distance, rtol=0, atol=1e-12)
+            pA = [np.ascontiguousarray(x) for x in pack(A)]
+            pB = [np.ascontiguousarray(x) for x in pack(B)]
+            np.testing.assert_allclose(got.distance, _search(pA, pB), rtol=0, atol=1e-11)
+    # and two of them: two spheres
+    got = ri.signed_distance(as_ellipsoid, as_ellipsoid.translated([0.01, 0.0, 0.0]))
+    want = ri.signed_distance(ri.Sphere(centers, rho), ri.Sphere(centers + [0.01, 0.0, 0.0], rho))
+    np.testing.assert_allclose(got.distance, want.distance, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)

@@ -177,34 +177,45 @@ def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal, f
     return -h
 
 
+@njit(cache=True, inline="always")
+def _ball(e, D, i):
+    """``(elliptic, radius)`` of row ``i``'s ellipsoid part: an ellipsoid whose three semi-axes are equal
+    is a ball (``|L^T u| = rho |u|`` exactly), which the kernels of round shapes take exactly and fast."""
+    if e[i] and D[i, 0] == D[i, 1] and D[i, 1] == D[i, 2]:
+        return False, D[i, 0]
+    return e[i], 0.0
+
+
 # Not inlined into the batch loops: inlined there, the two-ellipsoid rows ran 0.3-0.5 us slower
 # (a third of a separated pair's time); the call costs the other pair types a few ns.
 @njit(cache=True, error_model="numpy")
 def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, work):
     """Row ``i`` of a packed batch, dispatched to the kernel of its pair type (``work``: shape
-    (``two_ellipsoid.WORK_ROWS``, 3), for the two-ellipsoid rows)."""
-    if not eA[i] and not eB[i]:
+    (``two_ellipsoid.WORK_ROWS``, 3), for the two-ellipsoid rows). A spherical ellipsoid counts as a ball:
+    with an elliptical capsule's segment, a capsule."""
+    ea, balla = _ball(eA, DA, i)
+    eb, ballb = _ball(eB, DB, i)
+    if not ea and not eb:
         d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = capsule_pair(
             cA[i, 0] - sA[i, 0], cA[i, 1] - sA[i, 1], cA[i, 2] - sA[i, 2],
-            cA[i, 0] + sA[i, 0], cA[i, 1] + sA[i, 1], cA[i, 2] + sA[i, 2], rA[i],
+            cA[i, 0] + sA[i, 0], cA[i, 1] + sA[i, 1], cA[i, 2] + sA[i, 2], rA[i] + balla,
             cB[i, 0] - sB[i, 0], cB[i, 1] - sB[i, 1], cB[i, 2] - sB[i, 2],
-            cB[i, 0] + sB[i, 0], cB[i, 1] + sB[i, 1], cB[i, 2] + sB[i, 2], rB[i])
+            cB[i, 0] + sB[i, 0], cB[i, 1] + sB[i, 1], cB[i, 2] + sB[i, 2], rB[i] + ballb)
         sg = 1.0
         ea = True
-    elif eA[i] != eB[i]:
+    elif ea != eb:
         # One ellipsoid: the elliptical capsule's half-length is the length of its half-vector.
-        if eA[i]:
-            cE, RE, DE, sE, cR, rR, sR = cA, RA, DA, sA, cB, rB, sB
+        if ea:
+            cE, RE, DE, sE, cR, rR, sR = cA, RA, DA, sA, cB, rB[i] + ballb, sB
         else:
-            cE, RE, DE, sE, cR, rR, sR = cB, RB, DB, sB, cA, rA, sA
+            cE, RE, DE, sE, cR, rR, sR = cB, RB, DB, sB, cA, rA[i] + balla, sA
         hh = np.sqrt(sE[i, 0] ** 2 + sE[i, 1] ** 2 + sE[i, 2] ** 2)
         d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz = ec_round_pair(
             cE[i, 0], cE[i, 1], cE[i, 2], RE[i, 0, 0], RE[i, 0, 1], RE[i, 0, 2], RE[i, 1, 0], RE[i, 1, 1],
             RE[i, 1, 2], RE[i, 2, 0], RE[i, 2, 1], RE[i, 2, 2], DE[i, 0], DE[i, 1], DE[i, 2], hh,
             cR[i, 0] - sR[i, 0], cR[i, 1] - sR[i, 1], cR[i, 2] - sR[i, 2],
-            cR[i, 0] + sR[i, 0], cR[i, 1] + sR[i, 1], cR[i, 2] + sR[i, 2], rR[i])
-        sg = 1.0 if eA[i] else -1.0
-        ea = eA[i]
+            cR[i, 0] + sR[i, 0], cR[i, 1] + sR[i, 1], cR[i, 2] + sR[i, 2], rR)
+        sg = 1.0 if ea else -1.0
     else:
         # Two ellipsoids: the certified fast paths, else the exhaustive search.
         if not separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, CERTIFICATE_TOL, dist, pa, pb, normal,
@@ -257,26 +268,34 @@ COL_HALF_LENGTH = 20
 N_COLUMNS = 21
 
 
+@njit(cache=True, inline="always")
+def _volume_ball(V, i):
+    """:func:`_ball` of packed volume ``i``."""
+    if V[i, COL_ELLIPSOID] != 0.0 and V[i, 14] == V[i, 15] and V[i, 15] == V[i, 16]:
+        return False, V[i, 14]
+    return V[i, COL_ELLIPSOID] != 0.0, 0.0
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _indexed_row(V, i, j):
     """Signed distance of packed volumes ``i`` (A) and ``j`` (B), scalar results
     ``(d, nx, ny, nz, pax, pay, paz, pbx, pby, pbz)``; two-ellipsoid pairs return ``d = nan`` for the
-    caller to handle."""
-    ei = V[i, COL_ELLIPSOID] != 0.0
-    ej = V[j, COL_ELLIPSOID] != 0.0
+    caller to handle (a spherical ellipsoid counts as a ball, as in :func:`_row`)."""
+    ei, balli = _volume_ball(V, i)
+    ej, ballj = _volume_ball(V, j)
     if not ei and not ej:
         return capsule_pair(
             V[i, 0] - V[i, 17], V[i, 1] - V[i, 18], V[i, 2] - V[i, 19],
-            V[i, 0] + V[i, 17], V[i, 1] + V[i, 18], V[i, 2] + V[i, 19], V[i, 3],
+            V[i, 0] + V[i, 17], V[i, 1] + V[i, 18], V[i, 2] + V[i, 19], V[i, 3] + balli,
             V[j, 0] - V[j, 17], V[j, 1] - V[j, 18], V[j, 2] - V[j, 19],
-            V[j, 0] + V[j, 17], V[j, 1] + V[j, 18], V[j, 2] + V[j, 19], V[j, 3])
+            V[j, 0] + V[j, 17], V[j, 1] + V[j, 18], V[j, 2] + V[j, 19], V[j, 3] + ballj)
     if ei != ej:
-        e, o = (i, j) if ei else (j, i)
+        e, o, ball = (i, j, ballj) if ei else (j, i, balli)
         d, nx, ny, nz, pex, pey, pez, pox, poy, poz = ec_round_pair(
             V[e, 0], V[e, 1], V[e, 2], V[e, 5], V[e, 6], V[e, 7], V[e, 8], V[e, 9], V[e, 10], V[e, 11],
             V[e, 12], V[e, 13], V[e, 14], V[e, 15], V[e, 16], V[e, 20],
             V[o, 0] - V[o, 17], V[o, 1] - V[o, 18], V[o, 2] - V[o, 19],
-            V[o, 0] + V[o, 17], V[o, 1] + V[o, 18], V[o, 2] + V[o, 19], V[o, 3])
+            V[o, 0] + V[o, 17], V[o, 1] + V[o, 18], V[o, 2] + V[o, 19], V[o, 3] + ball)
         if ei:
             return d, nx, ny, nz, pex, pey, pez, pox, poy, poz
         return d, -nx, -ny, -nz, pox, poy, poz, pex, pey, pez
