@@ -31,6 +31,15 @@ def _h(U, c, r, L, S, k):
     return h
 
 
+def _cap_centre(rng, S, k):
+    """A random unit direction, half the time (with segments) next to the first kink circle."""
+    u0 = rng.normal(size=3)
+    if k and rng.uniform() < 0.5:
+        u0 -= (u0 @ S[0]) / (S[0] @ S[0]) * S[0]  # centred on a kink circle
+        u0 += rng.normal(size=3) * 1e-3
+    return u0 / np.linalg.norm(u0)
+
+
 def _cap_samples(rng, u0, rho, n):
     """Unit vectors within angle rho of u0: random interior points and points on the rim."""
     t1 = np.cross(u0, [0.3, -0.5, 0.8])
@@ -50,11 +59,7 @@ def test_cell_bound_is_below_every_sample_of_its_cap(k):
     worst = np.inf
     for _ in range(150):
         c, r, L, S = _problem(rng, k)
-        u0 = rng.normal(size=3)
-        if k and rng.uniform() < 0.5:
-            u0 -= (u0 @ S[0]) / (S[0] @ S[0]) * S[0]  # centred on a kink circle
-            u0 += rng.normal(size=3) * 1e-3
-        u0 /= np.linalg.norm(u0)
+        u0 = _cap_centre(rng, S, k)
         rho = float(10 ** rng.uniform(-6, np.log10(0.5)))
         lb = cell_lower_bound(u0, rho, c, r, L, 2, S, k, scratch)
         h = _h(_cap_samples(rng, u0, rho, 4000), c, r, L, S, k)
@@ -82,11 +87,7 @@ def test_second_order_bound_is_below_every_sample_of_its_cap(k):
         else:
             c, r, L, S = _problem(rng, k)
             c *= 0.25  # mostly penetrating: F > 0 where the bound applies
-            u0 = rng.normal(size=3)
-            if k and rng.uniform() < 0.5:
-                u0 -= (u0 @ S[0]) / (S[0] @ S[0]) * S[0]  # centred on a kink circle
-                u0 += rng.normal(size=3) * 1e-3
-            u0 /= np.linalg.norm(u0)
+            u0 = _cap_centre(rng, S, k)
         rho = float(10 ** rng.uniform(-6, np.log10(0.35)))
         dmax, dmin = _semi_axes(L)
         lb = taylor_cell_bound(u0, np.sin(0.5 * rho), c, r, L, 2, S, k, dmax, dmin)

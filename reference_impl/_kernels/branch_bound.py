@@ -15,6 +15,7 @@ from numba import njit
 from ..tolerance import tol
 from .h_value import support_value
 from .segments import perpendicular_unit
+from .two_ellipsoid import _ellipsoid_terms
 from .vec import dot3, norm3
 
 #: Cube-face cells per side at the start (6 * 3 * 3 = 54 cells of angular radius < 0.45 rad).
@@ -258,9 +259,10 @@ def taylor_cell_bound(u0, half_chord, c, r, L, ne, S, k, dmax, dmin):
     tau = sr / cr * (1.0 + 1e-12) + 1e-300
     a0, a1, a2 = perpendicular_unit(u0[0], u0[1], u0[2])
     b0, b1, b2 = u0[1] * a2 - u0[2] * a1, u0[2] * a0 - u0[0] * a2, u0[0] * a1 - u0[1] * a0
-    # the smooth part's gradient: the centre, the segments of one sign on the cap, the ellipsoids; the
-    # ellipsoid terms' Hessian in the basis a, b; K3; the size the rounding is relative to
-    gx, gy, gz = c[0], c[1], c[2]
+    # F(u0) (= grad . u0 by homogeneity) and the gradient in the basis a, b: the centre, the segments of
+    # one sign on the cap, the ellipsoids; the ellipsoid terms' Hessian; K3; the size the rounding is
+    # relative to
+    wx, wy, wz = c[0], c[1], c[2]
     crossing = 0
     for j in range(k):
         sn = norm3(S[j])
@@ -269,52 +271,40 @@ def taylor_cell_bound(u0, half_chord, c, r, L, ne, S, k, dmax, dmin):
             crossing |= 1 << j
             continue
         sg = 1.0 if us > 0.0 else -1.0
-        gx, gy, gz = gx + sg * S[j, 0], gy + sg * S[j, 1], gz + sg * S[j, 2]
+        wx, wy, wz = wx + sg * S[j, 0], wy + sg * S[j, 1], wz + sg * S[j, 2]
+    f0 = wx * u0[0] + wy * u0[1] + wz * u0[2]
+    g1 = wx * a0 + wy * a1 + wz * a2
+    g2 = wx * b0 + wy * b1 + wz * b2
     A11, A12, A22 = 0.0, 0.0, 0.0
     k3 = 0.0
     size = abs(r)
     for e in range(ne):
-        y0 = L[e, 0, 0] * u0[0] + L[e, 1, 0] * u0[1] + L[e, 2, 0] * u0[2]
-        y1 = L[e, 0, 1] * u0[0] + L[e, 1, 1] * u0[1] + L[e, 2, 1] * u0[2]
-        y2 = L[e, 0, 2] * u0[0] + L[e, 1, 2] * u0[1] + L[e, 2, 2] * u0[2]
-        ny = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
-        inv = 1.0 / ny
-        gx += (L[e, 0, 0] * y0 + L[e, 0, 1] * y1 + L[e, 0, 2] * y2) * inv
-        gy += (L[e, 1, 0] * y0 + L[e, 1, 1] * y1 + L[e, 1, 2] * y2) * inv
-        gz += (L[e, 2, 0] * y0 + L[e, 2, 1] * y1 + L[e, 2, 2] * y2) * inv
-        pa0 = L[e, 0, 0] * a0 + L[e, 1, 0] * a1 + L[e, 2, 0] * a2
-        pa1 = L[e, 0, 1] * a0 + L[e, 1, 1] * a1 + L[e, 2, 1] * a2
-        pa2 = L[e, 0, 2] * a0 + L[e, 1, 2] * a1 + L[e, 2, 2] * a2
-        pb0 = L[e, 0, 0] * b0 + L[e, 1, 0] * b1 + L[e, 2, 0] * b2
-        pb1 = L[e, 0, 1] * b0 + L[e, 1, 1] * b1 + L[e, 2, 1] * b2
-        pb2 = L[e, 0, 2] * b0 + L[e, 1, 2] * b1 + L[e, 2, 2] * b2
-        ha = (y0 * pa0 + y1 * pa1 + y2 * pa2) * inv
-        hb = (y0 * pb0 + y1 * pb1 + y2 * pb2) * inv
-        A11 += (pa0 * pa0 + pa1 * pa1 + pa2 * pa2 - ha * ha) * inv
-        A22 += (pb0 * pb0 + pb1 * pb1 + pb2 * pb2 - hb * hb) * inv
-        A12 += (pa0 * pb0 + pa1 * pb1 + pa2 * pb2 - ha * hb) * inv
+        ny, ya, yb, haa, hab, hbb = _ellipsoid_terms(L, e, u0[0], u0[1], u0[2], a0, a1, a2, b0, b1, b2)
+        f0 += ny
+        g1 += ya
+        g2 += yb
+        A11 += haa
+        A12 += hab
+        A22 += hbb
         low = max(dmin[e], ny - dmax[e] * tau)
         if not low > 0.0:
             return -np.inf
         k3 += dmax[e] * dmax[e] * dmax[e] / (low * low)
         size += ny + dmax[e] * dmax[e] / low
+    # a crossing segment: |s . v| >= xi s . v, xi cancelling the tangential gradient along s
     for j in range(k):
         if not (crossing >> j) & 1:
             continue
-        su = S[j, 0] * u0[0] + S[j, 1] * u0[1] + S[j, 2] * u0[2]
-        t0, t1, t2 = S[j, 0] - su * u0[0], S[j, 1] - su * u0[1], S[j, 2] - su * u0[2]
-        tt = t0 * t0 + t1 * t1 + t2 * t2
-        gu = gx * u0[0] + gy * u0[1] + gz * u0[2]
-        q = (gx - gu * u0[0]) * t0 + (gy - gu * u0[1]) * t1 + (gz - gu * u0[2]) * t2
-        xi = min(1.0, max(-1.0, -q / tt)) if tt > 0.0 else 0.0
-        gx, gy, gz = gx + xi * S[j, 0], gy + xi * S[j, 1], gz + xi * S[j, 2]
-    # F(u0) = grad . u0 (homogeneity)
-    f0 = gx * u0[0] + gy * u0[1] + gz * u0[2]
+        sa = S[j, 0] * a0 + S[j, 1] * a1 + S[j, 2] * a2
+        sb = S[j, 0] * b0 + S[j, 1] * b1 + S[j, 2] * b2
+        tt = sa * sa + sb * sb
+        xi = min(1.0, max(-1.0, -(g1 * sa + g2 * sb) / tt)) if tt > 0.0 else 0.0
+        f0 += xi * (S[j, 0] * u0[0] + S[j, 1] * u0[1] + S[j, 2] * u0[2])
+        g1 += xi * sa
+        g2 += xi * sb
     if not f0 >= 0.0:
         return -np.inf
     size += f0
-    g1 = gx * a0 + gy * a1 + gz * a2
-    g2 = gx * b0 + gy * b1 + gz * b2
     k3 *= NORM_THIRD
     trust = _trust_region_bound(g1, g2, A11 - f0, A12, A22 - f0, tau)
     # rounding: the data are exact to ulps of size (the Hessian's entries are at most of order size)
