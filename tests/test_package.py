@@ -123,6 +123,24 @@ def _kernel_cache_env() -> dict:
     return env
 
 
+def test_the_input_checks_kernel_caches_outside_the_package(tmp_path):
+    """The compiled input check of packed volumes (``reference_impl._check``, outside the kernels'
+    folder) is cached beside the kernels, not in ``__pycache__`` of the package."""
+    env = dict(os.environ)
+    env.pop("NUMBA_CACHE_DIR", None)
+    env["SCABENCH_NUMBA_CACHE"] = str(tmp_path / "cache")
+    package = Path(reference_impl.__file__).resolve().parent
+    before = {p: p.stat().st_mtime_ns for p in package.rglob("*.nb[ic]")}
+    code = ("import numpy as np\nfrom reference_impl._check import check_volume_rows\n"
+            "V = np.zeros((1, 21)); V[0, 3] = 0.1\ncheck_volume_rows('v', V)\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(os.sep), env=env, capture_output=True, text=True,
+                         timeout=SUBPROCESS_TIMEOUT_S)
+    assert out.returncode == 0, out.stderr
+    assert list((tmp_path / "cache").rglob("_check*.nbi")), sorted(p.name for p in (tmp_path / "cache").rglob("*"))
+    after = {p: p.stat().st_mtime_ns for p in package.rglob("*.nb[ic]")}
+    assert {p for p in after if before.get(p) != after[p]} == set()
+
+
 def test_reference_impl_imports_alone_and_leaves_numba_settings_alone(tmp_path):
     env = _kernel_cache_env()
     env.pop("NUMBA_CACHE_DIR", None)

@@ -10,7 +10,8 @@ The kernels are compiled on first use and cached on disk (``cache=True``) in
    Linux, ``~/Library/Caches/scabench/numba`` on macOS, ``%LOCALAPPDATA%\\scabench\\Cache\\numba`` on
    Windows,
 
-in a sub-folder keyed by a hash of every kernel source file, the tolerances and the numba version. numba's cache does
+in a sub-folder keyed by a hash of every kernel source file, the input checks' kernel
+(``reference_impl._check``), the tolerances and the numba version. numba's cache does
 not notice when a jitted function *called* from another module changes, so a stale cache could
 silently run old code; with the key, any edit to any kernel starts a fresh cache. Never inside the
 installed package or the source tree.
@@ -18,7 +19,7 @@ installed package or the source tree.
 Importing the kernels changes no numba setting: ``numba.config.CACHE_DIR`` and the environment are
 left alone, so the user's own ``cache=True`` functions cache where they did before. The folder is
 chosen by a cache locator that numba consults first and that answers only for the files of this
-folder. With a numba that has no such hook, the fallback is numba's own variable: ``NUMBA_CACHE_DIR``
+folder and of the package's own (``reference_impl/*.py``: the input checks' kernel). With a numba that has no such hook, the fallback is numba's own variable: ``NUMBA_CACHE_DIR``
 is set to the folder above, and only if the user has not set it.
 """
 
@@ -48,7 +49,7 @@ def _user_cache_base() -> str:
 def _source_key(numba_version: str) -> str:
     digest = hashlib.sha256(numba_version.encode())
     # the tolerances are compiled into the kernels as constants, so they are part of the key too
-    for path in [*sorted(_HERE.glob("*.py")), _HERE.parent / "tolerance.py"]:
+    for path in [*sorted(_HERE.glob("*.py")), _HERE.parent / "_check.py", _HERE.parent / "tolerance.py"]:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
@@ -86,7 +87,8 @@ def _install_locator() -> bool:
         return True
 
     class KernelCacheLocator(mixin, base):
-        """numba cache locator for the functions defined in this folder only (None for any other)."""
+        """numba cache locator for the functions defined in this folder and the package's own files only
+        (None for any other)."""
 
         _scabench_kernels = True
 
@@ -101,7 +103,7 @@ def _install_locator() -> bool:
         @classmethod
         def from_function(cls, py_func, py_file):
             try:
-                if Path(py_file).resolve().parent != _HERE:
+                if Path(py_file).resolve().parent not in (_HERE, _HERE.parent):
                     return None
             except OSError:
                 return None
