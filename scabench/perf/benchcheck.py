@@ -265,7 +265,10 @@ def run_benchmarks(json_path: Path, quick: bool, targets: list[str] | None = Non
     """Run pytest-benchmark on ``targets`` (default: the benchmark folder), writing ``json_path``."""
     cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--benchmark-enable",
            "--benchmark-disable-gc", f"--benchmark-json={json_path}", *(targets or [BENCH_DIR])]
-    select = select if select is not None else (QUICK_DESELECT if quick else None)
+    if quick:
+        # a selection narrows the quick run, never widens it: a quick baseline must hold only what the
+        # quick check runs (else its entries are reported missing)
+        select = QUICK_DESELECT if select is None else f"({select}) and ({QUICK_DESELECT})"
     if select and not targets:
         cmd += ["-k", select]
     env = dict(os.environ)

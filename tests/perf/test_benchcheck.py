@@ -1,6 +1,7 @@
 """The regression checker's comparison logic (no timing: figures are made up)."""
 
 import json
+import subprocess
 
 import pytest
 
@@ -150,3 +151,22 @@ def test_a_baseline_of_selected_benchmarks_replaces_only_their_entries(tmp_path)
     benchcheck._write_baseline(path, "full", {"b": entry(0.05), "c": entry(0.3)}, "cpu A", partial=True)
     assert {k: e["ratio"] for k, e in benchcheck._read_baseline(path, "full").items()} == {
         "a": 0.1, "b": 0.05, "c": 0.3}
+
+
+def test_a_quick_selection_narrows_the_quick_run(monkeypatch, tmp_path):
+    """``--quick --select`` runs the selected benchmarks among the quick ones only: a quick baseline
+    must not gain entries the quick check never runs (they would be reported missing)."""
+    seen = {}
+
+    def fake_run(cmd, env, capture_output, text):
+        seen["k"] = cmd[cmd.index("-k") + 1]
+        seen["quick"] = env.get(benchcheck.QUICK_ENV)
+        return subprocess.CompletedProcess(cmd, 0, "", "")
+
+    monkeypatch.setattr(benchcheck.subprocess, "run", fake_run)
+    assert benchcheck.run_benchmarks(tmp_path / "run.json", quick=True, select="exact_batch") == 0
+    assert seen == {"k": f"(exact_batch) and ({benchcheck.QUICK_DESELECT})", "quick": "1"}
+    assert benchcheck.run_benchmarks(tmp_path / "run.json", quick=True) == 0
+    assert seen["k"] == benchcheck.QUICK_DESELECT
+    assert benchcheck.run_benchmarks(tmp_path / "run.json", quick=False, select="exact_batch") == 0
+    assert seen == {"k": "exact_batch", "quick": None}
