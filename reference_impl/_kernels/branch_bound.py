@@ -2,7 +2,9 @@
 
 The sphere is covered by the cells of a cube's faces; each cell's lower bound replaces each
 ellipsoid term by its linear minorant at the cell's centre (exact there, tight to second order)
-and keeps the segment terms exact, minimised in closed form over the cell's cap. Cells are split
+and keeps the segment terms exact, minimised in closed form over the cell's cap; where that does not
+discard the cell, a second-order bound (Taylor with a proven remainder, :func:`taylor_cell_bound`)
+may. Cells are split
 best first until none can beat the best value by more than the tolerance (derivation and cost in
 ``docs/kernels.md``); a cell budget stops a pathological case, reported through the return flag.
 """
