@@ -210,8 +210,9 @@ def _cap_lower_bound(u0, rho, half_chord, c, r, L, ne, S, k, scratch):
     return r + lb
 
 
-#: Third derivative of the Euclidean norm along a line, at unit distance and unit speed, at most.
-NORM_THIRD = 1.1547005383792517  # 2 / sqrt(3)
+#: Bound of the third derivative of the Euclidean norm along a line, ``max |d^3 |y| / dt^3| =
+#: 2 / sqrt(3) |d|^3 / |y|^2`` (the cell bound's and :func:`support.local_cap`'s remainders).
+NORM_THIRD = 1.1547005383792517
 #: Newton steps on the multiplier of the trust-region bound (any multiplier gives a valid bound), and
 #: the least eigenvalue of ``B + nu I`` relative to ``|B|`` it keeps (its condition number at most 1e6).
 TRUST_STEPS = 6

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from ..tolerance import tol
-from .branch_bound import STOPPED, branch_and_bound
+from .branch_bound import NORM_THIRD, STOPPED, branch_and_bound
 from .h_value import support_value
 from .two_ellipsoid import certified_solve
 from .vec import cross3, dot3, norm3
@@ -405,9 +405,6 @@ def _search(c, r, R, L, S, k, scale, ubest, start):
 #: (relative to the size of the pair) that counts as a new basin.
 MAX_CAPS = 4
 NEW_BASIN = 1e-9
-#: Bound of the third derivative of the Euclidean norm along unit directions at unit distance,
-#: ``max |d^3 |y| / dt^3| = 2 / sqrt(3) |d|^3 / |y|^2``.
-NORM_THIRD = 1.1547005383792517
 #: Fraction of ``3 mu / K3`` used as the cap's chart radius (below 3, the cubic term never wins).
 CAP_FRACTION = 2.9
 #: Chart radii tried for the cap (1, 1/2, 1/4, ...), then bisection steps between the last two.
