@@ -27,6 +27,7 @@ import reference_impl as ri
 from reference_impl._kernels.support import CERTIFICATE_TOL, search_two_ellipsoids
 from reference_impl._kernels.two_ellipsoid import fast_path_rows, separated_rows
 from reference_impl.distance import pack
+from scabench.geometry import body_sized_batch
 
 TWO_ELLIPSOID_KINDS = [("ellipsoid", "ellipsoid"), ("ellipsoid", "elliptical_capsule"),
                        ("elliptical_capsule", "elliptical_capsule")]
@@ -312,6 +313,37 @@ def test_penetrating_path_agrees_with_the_search(kinds):
             if np.abs(np.linalg.norm(res.normal, axis=1) - 1.0).max() > 1e-12:
                 failures.append(f"{label}: normal not unit")
     assert used > 0, "the penetrating path certified no row at all"
+    assert not failures, "\n".join(failures)
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_fallback_seeded_by_the_fast_path_agrees_with_the_search(kinds):
+    """Rows the fast paths refuse go to the exhaustive search started where their last walk ended (which
+    skips the polishes when that point is certified stationary and stays the best): the distance of the
+    search on its own, and witness points with ``point_b - point_a = distance * normal``."""
+    rng = np.random.default_rng([11, *map(len, kinds)])
+    # random body-sized pairs add the refused rows the seeded sets have too few of
+    random = (body_sized_batch(kinds[0], 12_000, rng), body_sized_batch(kinds[1], 12_000, rng))
+    families = {**_pairs_under_test(kinds, rng), "random body-sized": random}
+    failures = []
+    used = 0
+    for name, (A0, B0) in families.items():
+        for A, B, label in ((A0, B0, name), (B0, A0, name + " (B, A)")):
+            rows = np.nonzero(paths(A, B) == 0)[0]
+            used += len(rows)
+            if not len(rows):
+                continue
+            A, B = A[rows], B[rows]
+            res = ri.signed_distance(A, B)
+            pA = [np.ascontiguousarray(x) for x in pack(A)]
+            pB = [np.ascontiguousarray(x) for x in pack(B)]
+            err = np.abs(res.distance - _search(pA, pB))
+            if err.max() > 1e-11:
+                failures.append(f"{label}: seeded and unseeded search differ by {err.max():.3g} m")
+            resid = np.linalg.norm(res.point_b - res.point_a - res.distance[:, None] * res.normal, axis=1)
+            if resid.max() > 1e-11:
+                failures.append(f"{label}: witness residual {resid.max():.3g} m")
+    assert used >= 10, f"only {used} rows fell back: too few to test"
     assert not failures, "\n".join(failures)
 
 

@@ -21,7 +21,7 @@ from numba import njit
 from ..tolerance import tol
 from .branch_bound import NORM_THIRD, STOPPED, branch_and_bound
 from .h_value import support_value
-from .two_ellipsoid import certified_solve
+from .two_ellipsoid import certified_solve, stationary_point
 from .vec import cross3, dot3, norm3
 
 #: Tolerance of the two-ellipsoid global certificate, relative to the size of the pair.
@@ -370,6 +370,7 @@ def _search(c, r, R, L, S, k, scale, ubest, start):
     sn = norm3(start)
     if sn > 0.0:
         best = _consider(start / sn, c, r, L, 2, S, k, best, ubest)
+    from_start = best
     # A few cheap starts (the centre line, the ellipsoids' axes, the kink points), one polished: the
     # branch and bound needs a good value early to discard cells, not a globally right start.
     cn = norm3(c)
@@ -381,24 +382,56 @@ def _search(c, r, R, L, S, k, scale, ubest, start):
                 best = _consider(sg * R[e, :, a], c, r, L, 2, S, k, best, ubest)
     if k == 2:
         best = _kink_points(c, r, L, 2, S, k, best, ubest)
-    best = _polish(c, r, L, 2, S, k, best, ubest)
+    atol = CERTIFICATE_TOL * scale
+    # Where the caller's start (a fast path's last walk) is still the best, the exact walk certifies
+    # it stationary in a step or two, and the polishes would only return it: they are skipped unless
+    # the branch and bound finds a lower value.
+    stationary = False
+    if best == from_start and best < np.inf:
+        stationary, best = _certified_stationary(c, r, L, S, k, atol, best, ubest)
+    if not stationary:
+        best = _polish(c, r, L, 2, S, k, best, ubest)
     # The starts are heuristics when the bodies penetrate: certify the global minimum, then polish
     # the direction in its basin (the certificate gets the value, Newton the last bits). Where the
     # search finds a lower basin, it starts again with a cap around that basin's polished minimum too
     # (the earlier caps stay proven: they bound H below by a higher value).
-    atol = CERTIFICATE_TOL * scale
     centres = np.empty((MAX_CAPS, 3))
     caps = np.zeros(MAX_CAPS)
     for m in range(MAX_CAPS):
         centres[m] = ubest
         caps[m] = local_cap(c, r, L, 2, S, k, centres[m], atol)
         stop_below = best - NEW_BASIN * scale if m + 1 < MAX_CAPS else -np.inf
+        incumbent = best
         best, status, _examined = branch_and_bound(c, r, L, 2, S, k, best, ubest, atol, centres[:m + 1],
                                                    caps[:m + 1], stop_below)
-        best = _polish(c, r, L, 2, S, k, best, ubest)
+        stationary = stationary and best == incumbent
+        if not stationary:
+            best = _polish(c, r, L, 2, S, k, best, ubest)
         if status != STOPPED:
             break
+    if stationary:
+        return best
     return _settle(c, r, L, 2, S, k, best, ubest, 8e-16 * scale)
+
+
+@njit(cache=True)
+def _certified_stationary(c, r, L, S, k, tol, best, ubest):
+    """Whether the exact walk (:func:`two_ellipsoid.stationary_point`) from ``ubest`` ends at a point of
+    ``H`` no higher than ``best`` whose witness residual is within ``tol``; then ``ubest`` moves there, a
+    stationary point as good as the certified paths return. Returns ``(whether, best)``."""
+    work = np.empty((12, 3))
+    done, u0, u1, u2, _h, witness, _xi0, _xi1 = stationary_point(c, r, L, S, k, tol, ubest[0], ubest[1], ubest[2],
+                                                                 work)
+    if not (done and witness <= tol):
+        return False, best
+    u = np.empty(3)
+    u[0], u[1], u[2] = u0, u1, u2
+    h = support_value(u, c, r, L, 2, S, k)
+    if not h <= best:
+        return False, best
+    for i in range(3):
+        ubest[i] = u[i]
+    return True, h
 
 
 #: Caps the exhaustive search proves at most (one per basin it finds), and the drop of the best value
@@ -499,7 +532,7 @@ def local_cap(c, r, L, ne, S, k, u, tol):
     # the largest tau with tau <= 2.9 mu / K3(tau) (K3 grows with tau, so the test is monotone)
     tau = 1.0
     for _ in range(CAP_HALVINGS):
-        if tau <= CAP_FRACTION * mu / _third_derivative_bound(abs(val), ne, dmax, dmin, yu, tau):
+        if _curvature_holds(tau, abs(val), ne, dmax, dmin, yu, mu):
             break
         tau *= 0.5
     else:
@@ -510,8 +543,7 @@ def local_cap(c, r, L, ne, S, k, u, tol):
     hi = 2.0 * tau if tau < 1.0 else tau
     for _ in range(CAP_BISECTIONS):
         mid = 0.5 * (tau + hi)
-        if gt * mid <= 0.5 * tol and mid <= CAP_FRACTION * mu / _third_derivative_bound(abs(val), ne, dmax, dmin,
-                                                                                         yu, mid):
+        if gt * mid <= 0.5 * tol and _curvature_holds(mid, abs(val), ne, dmax, dmin, yu, mu):
             tau = mid
         else:
             hi = mid
@@ -620,6 +652,13 @@ def _kink_cap(u, w, L, ne, s, tol, g, Hm, e1, e2):
         else:
             hi = mid
     return np.arctan(tau)
+
+
+@njit(cache=True, inline="always")
+def _curvature_holds(tau, scale, ne, dmax, dmin, yu, curvature):
+    """``tau <= 2.9 curvature / K3(tau)`` (:func:`_third_derivative_bound`): on the chart's disc of radius
+    ``tau`` the cubic term cannot beat the quadratic one."""
+    return tau <= CAP_FRACTION * curvature / _third_derivative_bound(scale, ne, dmax, dmin, yu, tau)
 
 
 @njit(cache=True, inline="always")

@@ -829,7 +829,7 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
     if not best < np.inf:
         return REFUSED, best
     for _ in range(MAX_DEEP_TRIES):
-        done, u0, u1, u2, h, witness, xi0, xi1 = _stationary(c, r, L, S, k, tol, s0, s1, s2, work)
+        done, u0, u1, u2, h, witness, xi0, xi1 = stationary_point(c, r, L, S, k, tol, s0, s1, s2, work)
         if not done:
             u_out[0], u_out[1], u_out[2] = s0, s1, s2
             return REFUSED, _h(c, r, L, S, k, s0, s1, s2)
@@ -849,7 +849,7 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
         # H is not lower where the inner body is too thin: often a second basin of H is there, and
         # each basin's inner body holds on its own half of the sphere
         t0, t1 = work[2, 0], work[2, 1]  # u's multipliers, which the witness points read
-        done, v0, v1, v2, hv, _witness, yi0, yi1 = _stationary(c, r, L, S, k, tol, s0, s1, s2, work)
+        done, v0, v1, v2, hv, _witness, yi0, yi1 = stationary_point(c, r, L, S, k, tol, s0, s1, s2, work)
         if done and hv < h - tol:
             s0, s1, s2 = v0, v1, v2
             continue
@@ -861,7 +861,7 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
 
 
 @njit(cache=True, error_model="numpy")
-def _stationary(c, r, L, S, k, tol, s0, s1, s2, work):
+def stationary_point(c, r, L, S, k, tol, s0, s1, s2, work):
     """:func:`_walk` (exact Newton) from ``s`` and :func:`_certificate` at its end: returns ``(done, u0,
     u1, u2, H(u), witness, xi0, xi1)``, ``xi_j`` the multiplier of segment ``j`` if it ends on its kink
     circle, else ``nan``; ``work[2, :k]`` holds the clamped multipliers on return."""
