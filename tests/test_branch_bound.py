@@ -8,7 +8,13 @@ that straddle one or two kink circles and tiny caps.
 import numpy as np
 import pytest
 
-from reference_impl._kernels.branch_bound import _cell_cap, _trust_region_bound, cell_lower_bound, taylor_cell_bound
+from reference_impl._kernels.branch_bound import (
+    _cell_cap,
+    _trust_region_bound,
+    cell_lower_bound,
+    cell_lower_bound_at,
+    taylor_cell_bound,
+)
 
 
 def _problem(rng, k):
@@ -66,6 +72,34 @@ def test_cell_bound_is_below_every_sample_of_its_cap(k):
         assert lb <= h.min() + 1e-14, f"bound {lb!r} above a sample {h.min()!r} (rho = {rho:.3g})"
         worst = min(worst, h.min() - lb)
     assert worst < 1e-3  # and it is not vacuous
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_cell_bound_linearised_anywhere_is_below_every_sample_and_reports_its_minimum(k):
+    """Linearised at any direction (in the cap, at its rim, far outside) the bound stays below every
+    sample of the cap, and ``scratch[13]`` is a point of the cap where the piecewise-linear minorant
+    takes the bound's value; linearised halfway to that point (as the search does) it is often tighter."""
+    rng = np.random.default_rng(30 + k)
+    scratch = np.empty((18, 3))
+    tighter = 0
+    for trial in range(150):
+        c, r, L, S = _problem(rng, k)
+        u0 = _cap_centre(rng, S, k)
+        rho = float(10 ** rng.uniform(-4, np.log10(0.5)))
+        lin = rng.normal(size=3) if trial % 3 == 0 else u0 + np.tan(rho) * rng.normal(size=3) / np.sqrt(3)
+        lin /= np.linalg.norm(lin)
+        lb = cell_lower_bound_at(u0, lin, rho, c, r, L, 2, S, k, scratch)
+        h = _h(_cap_samples(rng, u0, rho, 4000), c, r, L, S, k)
+        assert lb <= h.min() + 1e-14, f"bound {lb!r} above a sample {h.min()!r} (rho = {rho:.3g})"
+        lb0 = cell_lower_bound(u0, rho, c, r, L, 2, S, k, scratch)
+        x = scratch[13].copy()
+        assert abs(np.linalg.norm(x) - 1.0) < 1e-12 and np.linalg.norm(x - u0) <= 2 * np.sin(rho / 2) * (1 + 1e-9) + 1e-12
+        w = c + sum(L[e] @ (L[e].T @ u0) / np.linalg.norm(L[e].T @ u0) for e in range(2))
+        minorant = r + w @ x + sum(abs(S[j] @ x) for j in range(k))
+        assert abs(minorant - lb0) <= 1e-12, (minorant, lb0)
+        half = (u0 + x) / np.linalg.norm(u0 + x)
+        tighter += cell_lower_bound_at(u0, half, rho, c, r, L, 2, S, k, scratch) > lb0 + 1e-15
+    assert tighter >= 120  # mostly tighter
 
 
 def _semi_axes(L):

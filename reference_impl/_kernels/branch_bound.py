@@ -3,9 +3,8 @@
 The sphere is covered by the cells of a cube's faces; each cell's lower bound replaces each
 ellipsoid term by its linear minorant at the cell's centre (exact there, tight to second order)
 and keeps the segment terms exact, minimised in closed form over the cell's cap; where that does not
-discard the cell, a second-order bound (Taylor with a proven remainder, :func:`taylor_cell_bound`)
-may. Cells are split
-best first until none can beat the best value by more than the tolerance (derivation and cost in
+discard the cell, the same bound linearised halfway to its own minimum may, and then a second-order
+bound (Taylor with a proven remainder, :func:`taylor_cell_bound`). Cells are split best first until none can beat the best value by more than the tolerance (derivation and cost in
 ``docs/kernels.md``); a cell budget stops a pathological case, reported through the return flag.
 """
 
@@ -74,32 +73,44 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k, scratch):
     ne : int
     S : array, shape (2, 3)
     k : int
-    scratch : array, shape (>= 13, 3)
+    scratch : array, shape (>= 15, 3)
         Work space (no allocation in the search's inner loop).
 
     Returns
     -------
     float
     """
-    return _cap_lower_bound(u0, rho, np.sin(0.5 * rho), c, r, L, ne, S, k, scratch)
+    return _cap_lower_bound(u0, u0, rho, np.sin(0.5 * rho), c, r, L, ne, S, k, scratch)
 
 
 @njit(cache=True)
-def _cap_lower_bound(u0, rho, half_chord, c, r, L, ne, S, k, scratch):
-    """:func:`cell_lower_bound` of the cap whose half chord is ``half_chord = sin(rho / 2)``: its cosine
+def cell_lower_bound_at(u0, lin, rho, c, r, L, ne, S, k, scratch):
+    """:func:`cell_lower_bound` with the ellipsoid terms linearised at the unit ``lin`` (3,) instead of
+    the cap's centre: ``|L^T v| >= (L^T lin / |L^T lin|) . L^T v`` holds for every ``lin``, so the bound is
+    valid wherever it is tight. ``scratch[13]`` holds the direction of its minimum on return."""
+    return _cap_lower_bound(u0, lin, rho, np.sin(0.5 * rho), c, r, L, ne, S, k, scratch)
+
+
+@njit(cache=True)
+def _cap_lower_bound(u0, lin, rho, half_chord, c, r, L, ne, S, k, scratch):
+    """:func:`cell_lower_bound_at` of the cap whose half chord is ``half_chord = sin(rho / 2)``: its cosine
     and sine follow without trigonometry (``rho`` itself is read only where a kink circle crosses the
-    cap, and may be 0 when ``k == 0``)."""
+    cap, and may be 0 when ``k == 0``). Writes the direction of the bound's minimum to ``scratch[13]``
+    (``scratch[14]`` is work space)."""
     w = scratch[0]
     v = scratch[1]
     signs = scratch[2]
     Sh = scratch[3:5]
     P = scratch[5:13]  # fixed candidates: per segment its point nearest u0 and two vertices; 2 more
+    arg = scratch[13]
+    cand = scratch[14]
+    arg[0], arg[1], arg[2] = u0[0], u0[1], u0[2]
     for i in range(3):
         w[i] = c[i]
     for e in range(ne):
-        y0 = L[e, 0, 0] * u0[0] + L[e, 1, 0] * u0[1] + L[e, 2, 0] * u0[2]
-        y1 = L[e, 0, 1] * u0[0] + L[e, 1, 1] * u0[1] + L[e, 2, 1] * u0[2]
-        y2 = L[e, 0, 2] * u0[0] + L[e, 1, 2] * u0[1] + L[e, 2, 2] * u0[2]
+        y0 = L[e, 0, 0] * lin[0] + L[e, 1, 0] * lin[1] + L[e, 2, 0] * lin[2]
+        y1 = L[e, 0, 1] * lin[0] + L[e, 1, 1] * lin[1] + L[e, 2, 1] * lin[2]
+        y2 = L[e, 0, 2] * lin[0] + L[e, 1, 2] * lin[1] + L[e, 2, 2] * lin[2]
         inv = 1.0 / np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
         for i in range(3):
             w[i] += (L[e, i, 0] * y0 + L[e, i, 1] * y1 + L[e, i, 2] * y2) * inv
@@ -171,7 +182,9 @@ def _cap_lower_bound(u0, rho, half_chord, c, r, L, ne, S, k, scratch):
         # 1. the unconstrained minimiser
         x0, x1, x2 = -v[0] / nv, -v[1] / nv, -v[2] / nv
         if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(Sh, k, signs, x0, x1, x2):
-            lb = min(lb, -nv)
+            if -nv < lb:
+                lb = -nv
+                arg[0], arg[1], arg[2] = x0, x1, x2
             continue
         m = np.inf
         # 2. the point of the cap circle nearest to -v
@@ -186,7 +199,10 @@ def _cap_lower_bound(u0, rho, half_chord, c, r, L, ne, S, k, scratch):
             tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
         x0, x1, x2 = cr * u0[0] + sr * t0 / tn, cr * u0[1] + sr * t1 / tn, cr * u0[2] + sr * t2 / tn
         if _in_halfspaces(Sh, k, signs, x0, x1, x2):
-            m = min(m, v[0] * x0 + v[1] * x1 + v[2] * x2)
+            mv = v[0] * x0 + v[1] * x1 + v[2] * x2
+            if mv < m:
+                m = mv
+                cand[0], cand[1], cand[2] = x0, x1, x2
         # 3. the minimiser on each great circle s_j . u = 0
         for j in range(k):
             vs = v[0] * Sh[j, 0] + v[1] * Sh[j, 1] + v[2] * Sh[j, 2]
@@ -195,13 +211,21 @@ def _cap_lower_bound(u0, rho, half_chord, c, r, L, ne, S, k, scratch):
             if tn > 0.0:
                 x0, x1, x2 = -t0 / tn, -t1 / tn, -t2 / tn
                 if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(Sh, k, signs, x0, x1, x2):
-                    m = min(m, v[0] * x0 + v[1] * x1 + v[2] * x2)
+                    mv = v[0] * x0 + v[1] * x1 + v[2] * x2
+                    if mv < m:
+                        m = mv
+                        cand[0], cand[1], cand[2] = x0, x1, x2
         # 4. the vertices
         for q in range(npts):
             x0, x1, x2 = P[q, 0], P[q, 1], P[q, 2]
             if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(Sh, k, signs, x0, x1, x2):
-                m = min(m, v[0] * x0 + v[1] * x1 + v[2] * x2)
-        lb = min(lb, m)
+                mv = v[0] * x0 + v[1] * x1 + v[2] * x2
+                if mv < m:
+                    m = mv
+                    cand[0], cand[1], cand[2] = x0, x1, x2
+        if m < lb:
+            lb = m
+            arg[0], arg[1], arg[2] = cand[0], cand[1], cand[2]
     if lb == np.inf:
         # every candidate rejected by rounding (not expected): fall back to the crude bound
         lb = -norm3(w)
@@ -497,8 +521,9 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
 def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centres, caps, cap_half, axes):
     """Bound a cell and, unless the bound discards it, probe it (its centre and the nearest points of
     the kink circles through it). ``cap_half`` (m, 2): the sine and cosine of half of each cap's radius;
-    ``axes`` (2, ne): each ellipsoid's largest and least semi-axis. The first-order bound first; the
-    second-order one (about as costly again) only where that does not discard the cell.
+    ``axes`` (2, ne): each ellipsoid's largest and least semi-axis. The first-order bound first, then
+    the same bound linearised halfway to its own minimum, and the second-order one (about as costly
+    again) only where neither discards the cell.
 
     Returns ``(lower_bound, best)``; the bound is ``inf`` for a cell inside a proven cap."""
     centre = scratch[16]
@@ -517,7 +542,19 @@ def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, c
         if lim > 0.0 and 0.25 * (d0 * d0 + d1 * d1 + d2 * d2) <= lim * lim:
             return np.inf, best
     rho = 2.0 * np.arcsin(half_chord) if k > 0 else 0.0
-    lb = _cap_lower_bound(centre, rho, half_chord, c, r, L, ne, S, k, scratch)
+    lb = _cap_lower_bound(centre, centre, rho, half_chord, c, r, L, ne, S, k, scratch)
+    if lb < best - tol:
+        # linearised again halfway to where that bound is least: on a cell on a slope of H the minorants
+        # are then tight near the cell's low side, where the minimum is, instead of at its centre
+        lin = scratch[15]
+        arg = scratch[13]
+        for i in range(3):
+            lin[i] = 0.5 * (centre[i] + arg[i])
+        n = norm3(lin)
+        if n > 0.0:
+            for i in range(3):
+                lin[i] /= n
+            lb = max(lb, _cap_lower_bound(centre, lin, rho, half_chord, c, r, L, ne, S, k, scratch))
     if lb < best - tol:
         lb = max(lb, taylor_cell_bound(centre, half_chord, c, r, L, ne, S, k, axes[0], axes[1]))
     if lb >= best - tol:
