@@ -936,11 +936,12 @@ def _aligned_twist(L, u0, u1, u2, reflect, Q):
 
 @njit(cache=True, error_model="numpy")
 def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work):
-    """The largest :func:`inner_bound` over the schedule (each kept segment, nearest its kink circle
-    first; the aligned twists of :func:`_aligned_twist`, then, for a pair without segments, a grid of
-    twists and a golden-section refinement of its best), stopping as soon as one reaches ``target``.
-    With two segments, both exact at the aligned twists as well; with a half-space ``h`` (see
-    :func:`inner_bound`), only the segment nearest its kink circle is kept, beside the half-space term.
+    """The largest :func:`inner_bound` over the schedule, stopping as soon as one reaches ``target``: the
+    aligned rotation of :func:`_aligned_twist`, then the aligned reflection, each with the segment nearest
+    its kink circle kept exact and, with two segments, then the other and then both (cheapest and most
+    often certifying first); for a pair without segments, then a grid of twists and a golden-section
+    refinement of its best (:func:`_twist_grid`). With a half-space ``h`` (see :func:`inner_bound`),
+    only the segment nearest its kink circle is kept, beside the half-space term.
 
     Returns ``(lower, g0, g1, g2)``: the bound and the direction of its inner body's minimum."""
     lower = -np.inf
@@ -956,71 +957,81 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
         f1 = abs(S[1, 0] * u0 + S[1, 1] * u1 + S[1, 2] * u2) / n1
         if f1 < f0:
             first = 1
-    step = 2.0 * np.pi / TWISTS
     # the twists closest to M to second order (rotation, reflection) do not depend on the kept segment;
-    # the reflection's only once the rotation's bound has failed (it seldom does)
+    # the reflection's only once the rotation's bounds have failed (they seldom do). With two segments
+    # (and no half-space) each is tried with the segment nearest its kink circle kept, then the other,
+    # then both: what a minimum where the kink circles cross needs, at the price of the full
+    # enumeration (about 3.5x a one-segment body), and the other segment alone certifies about 40% of
+    # the rows the first one does not
     aligned_rotation = _aligned_twist(L, u0, u1, u2, False, work[0:3])
     aligned_reflection = np.nan
-    for pass_ in range(2 if k == 2 and not half else 1):
-        keep = first if pass_ == 0 else 1 - first
-        # first the aligned twists, then the grid; on the first pass with two segments, both
-        # segments exact at the aligned twists as well: what a minimum where the kink circles cross
-        # needs, for the price of the full enumeration
-        both = k == 2 and pass_ == 0 and not half
-        for kind in range(2 if both else 1):
-            kept = keep if kind == 0 else BOTH_SEGMENTS
-            for reflect in (False, True):
-                if reflect and aligned_reflection != aligned_reflection:
-                    aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
-                twist = aligned_reflection if reflect else aligned_rotation
-                lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, kept,
-                                             xi0, xi1, hx, hy, hz, target, work)
-                if lo > lower:
-                    lower, g0, g1, g2 = lo, q0, q1, q2
-                    if lower >= target:
-                        return lower, g0, g1, g2
-        if k > 0:
-            # with a segment kept exact the grid's bodies mostly need the exhaustive one-ellipsoid solve,
-            # and seldom certify: on deep EC-EC pairs it cost a fifth of the time and certified no row
-            continue
-        top = -np.inf
-        top_twist = 0.0
-        top_reflect = True
-        for t in range(TWISTS):
-            for reflect in (True, False):
-                lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, t * step, reflect, keep,
-                                             xi0, xi1, hx, hy, hz, target, work)
-                if lo > top:
-                    top, top_twist, top_reflect = lo, t * step, reflect
-                if lo > lower:
-                    lower, g0, g1, g2 = lo, q0, q1, q2
-                    if lower >= target:
-                        return lower, g0, g1, g2
-        # golden-section refinement of the best twist between its neighbours on the grid
-        lo_t, hi_t = top_twist - step, top_twist + step
-        x1 = hi_t - GOLDEN * (hi_t - lo_t)
-        x2 = lo_t + GOLDEN * (hi_t - lo_t)
-        f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep,
+    kinds = 3 if k == 2 and not half else 1
+    for m in range(2 * kinds):
+        reflect = m >= kinds
+        j = m - kinds if reflect else m
+        kept = first if j == 0 else (1 - first if j == 1 else BOTH_SEGMENTS)
+        if reflect and aligned_reflection != aligned_reflection:
+            aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
+        twist = aligned_reflection if reflect else aligned_rotation
+        lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, kept,
                                      xi0, xi1, hx, hy, hz, target, work)
-        f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep,
-                                     xi0, xi1, hx, hy, hz, target, work)
-        for _ in range(TWIST_REFINE):
-            if f1 > lower:
-                lower, g0, g1, g2 = f1, p0, p1, p2
-            if f2 > lower:
-                lower, g0, g1, g2 = f2, r0, r1, r2
+        if lo > lower:
+            lower, g0, g1, g2 = lo, q0, q1, q2
             if lower >= target:
                 return lower, g0, g1, g2
-            if f1 >= f2:
-                hi_t, x2, f2, r0, r1, r2 = x2, x1, f1, p0, p1, p2
-                x1 = hi_t - GOLDEN * (hi_t - lo_t)
-                f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep,
-                                             xi0, xi1, hx, hy, hz, target, work)
-            else:
-                lo_t, x1, f1, p0, p1, p2 = x1, x2, f2, r0, r1, r2
-                x2 = lo_t + GOLDEN * (hi_t - lo_t)
-                f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep,
-                                             xi0, xi1, hx, hy, hz, target, work)
+    if k == 0:
+        # then a grid of twists and a golden-section refinement of its best (with a segment kept
+        # exact the grid's bodies mostly need the exhaustive one-ellipsoid solve, and seldom certify:
+        # on deep EC-EC pairs it cost a fifth of the time and certified no row)
+        lower, g0, g1, g2 = _twist_grid(c, r, L, S, k, u0, u1, u2, first, xi0, xi1, target, hx, hy, hz, work,
+                                        lower, g0, g1, g2)
+    return lower, g0, g1, g2
+
+
+@njit(cache=True, error_model="numpy")
+def _twist_grid(c, r, L, S, k, u0, u1, u2, keep, xi0, xi1, target, hx, hy, hz, work, lower, g0, g1, g2):
+    """The grid of :func:`_best_inner_bound`: ``TWISTS`` twists of both families, then golden-section
+    steps between the best one's neighbours; returns the best ``(lower, g0, g1, g2)`` so far (stopping at
+    ``target``)."""
+    step = 2.0 * np.pi / TWISTS
+    top = -np.inf
+    top_twist = 0.0
+    top_reflect = True
+    for t in range(TWISTS):
+        for reflect in (True, False):
+            lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, t * step, reflect, keep,
+                                         xi0, xi1, hx, hy, hz, target, work)
+            if lo > top:
+                top, top_twist, top_reflect = lo, t * step, reflect
+            if lo > lower:
+                lower, g0, g1, g2 = lo, q0, q1, q2
+                if lower >= target:
+                    return lower, g0, g1, g2
+    # golden-section refinement of the best twist between its neighbours on the grid
+    lo_t, hi_t = top_twist - step, top_twist + step
+    x1 = hi_t - GOLDEN * (hi_t - lo_t)
+    x2 = lo_t + GOLDEN * (hi_t - lo_t)
+    f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep,
+                                 xi0, xi1, hx, hy, hz, target, work)
+    f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep,
+                                 xi0, xi1, hx, hy, hz, target, work)
+    for _ in range(TWIST_REFINE):
+        if f1 > lower:
+            lower, g0, g1, g2 = f1, p0, p1, p2
+        if f2 > lower:
+            lower, g0, g1, g2 = f2, r0, r1, r2
+        if lower >= target:
+            return lower, g0, g1, g2
+        if f1 >= f2:
+            hi_t, x2, f2, r0, r1, r2 = x2, x1, f1, p0, p1, p2
+            x1 = hi_t - GOLDEN * (hi_t - lo_t)
+            f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep,
+                                         xi0, xi1, hx, hy, hz, target, work)
+        else:
+            lo_t, x1, f1, p0, p1, p2 = x1, x2, f2, r0, r1, r2
+            x2 = lo_t + GOLDEN * (hi_t - lo_t)
+            f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep,
+                                         xi0, xi1, hx, hy, hz, target, work)
     return lower, g0, g1, g2
 
 
