@@ -4,8 +4,9 @@ The sphere is covered by the cells of a cube's faces; each cell's lower bound re
 ellipsoid term by its linear minorant at the cell's centre (exact there, tight to second order)
 and keeps the segment terms exact, minimised in closed form over the cell's cap; where that does not
 discard the cell, the same bound linearised halfway to its own minimum may, and then a second-order
-bound (Taylor with a proven remainder, :func:`taylor_cell_bound`). Cells are split best first until none can beat the best value by more than the tolerance (derivation and cost in
-``docs/kernels.md``); a cell budget stops a pathological case, reported through the return flag.
+bound (Taylor with a proven remainder, :func:`taylor_cell_bound`). Cells are split best first until
+none can beat the best value by more than the tolerance (derivation and cost in ``docs/kernels.md``);
+a cell budget stops a pathological case, reported through the return flag.
 """
 
 from __future__ import annotations
@@ -554,7 +555,9 @@ def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, c
         if n > 0.0:
             for i in range(3):
                 lin[i] /= n
-            lb = max(lb, _cap_lower_bound(centre, lin, rho, half_chord, c, r, L, ne, S, k, scratch))
+            again = _cap_lower_bound(centre, lin, rho, half_chord, c, r, L, ne, S, k, scratch)
+            if again > lb:  # (a NaN from degenerate data is never taken)
+                lb = again
     if lb < best - tol:
         lb = max(lb, taylor_cell_bound(centre, half_chord, c, r, L, ne, S, k, axes[0], axes[1]))
     if lb >= best - tol:
