@@ -285,18 +285,16 @@ def test_a_spherical_ellipsoid_is_a_ball():
     np.testing.assert_allclose(got.distance, want.distance, rtol=0, atol=1e-15)
 
 
-@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
-def test_penetrating_path_agrees_with_the_search(kinds):
-    """Every row the penetrating (and touching) path certifies gives the exhaustive search's distance,
-    and witness points with ``point_b - point_a = distance * normal``, in both argument orders; rows it
-    refuses are answered by the search itself."""
-    rng = np.random.default_rng([7, *map(len, kinds)])
+def _agreement_with_the_search(families, path_of_interest, what):
+    """Rows of each family (both argument orders) whose fast-path outcome ``path_of_interest`` selects,
+    answered by the public call: their distances against the exhaustive search on its own (1e-11 m), the
+    witness residual ``|point_b - point_a - distance * normal|`` (1e-11 m) and unit normals. Returns
+    ``(rows used, failures)``."""
     failures = []
     used = 0
-    for name, (A0, B0) in _pairs_under_test(kinds, rng).items():
+    for name, (A0, B0) in families.items():
         for A, B, label in ((A0, B0, name), (B0, A0, name + " (B, A)")):
-            path = paths(A, B)
-            rows = np.nonzero(path >= 2)[0]
+            rows = np.nonzero(path_of_interest(paths(A, B)))[0]
             used += len(rows)
             if not len(rows):
                 continue
@@ -306,12 +304,23 @@ def test_penetrating_path_agrees_with_the_search(kinds):
             pB = [np.ascontiguousarray(x) for x in pack(B)]
             err = np.abs(res.distance - _search(pA, pB))
             if err.max() > 1e-11:
-                failures.append(f"{label}: penetrating path and exhaustive search differ by {err.max():.3g} m")
+                failures.append(f"{label}: {what} and exhaustive search differ by {err.max():.3g} m")
             resid = np.linalg.norm(res.point_b - res.point_a - res.distance[:, None] * res.normal, axis=1)
             if resid.max() > 1e-11:
                 failures.append(f"{label}: witness residual {resid.max():.3g} m")
             if np.abs(np.linalg.norm(res.normal, axis=1) - 1.0).max() > 1e-12:
                 failures.append(f"{label}: normal not unit")
+    return used, failures
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_penetrating_path_agrees_with_the_search(kinds):
+    """Every row the penetrating (and touching) path certifies gives the exhaustive search's distance,
+    and witness points with ``point_b - point_a = distance * normal``, in both argument orders; rows it
+    refuses are answered by the search itself."""
+    rng = np.random.default_rng([7, *map(len, kinds)])
+    used, failures = _agreement_with_the_search(_pairs_under_test(kinds, rng), lambda path: path >= 2,
+                                                "penetrating path")
     assert used > 0, "the penetrating path certified no row at all"
     assert not failures, "\n".join(failures)
 
@@ -325,24 +334,7 @@ def test_fallback_seeded_by_the_fast_path_agrees_with_the_search(kinds):
     # random body-sized pairs add the refused rows the seeded sets have too few of
     random = (body_sized_batch(kinds[0], 12_000, rng), body_sized_batch(kinds[1], 12_000, rng))
     families = {**_pairs_under_test(kinds, rng), "random body-sized": random}
-    failures = []
-    used = 0
-    for name, (A0, B0) in families.items():
-        for A, B, label in ((A0, B0, name), (B0, A0, name + " (B, A)")):
-            rows = np.nonzero(paths(A, B) == 0)[0]
-            used += len(rows)
-            if not len(rows):
-                continue
-            A, B = A[rows], B[rows]
-            res = ri.signed_distance(A, B)
-            pA = [np.ascontiguousarray(x) for x in pack(A)]
-            pB = [np.ascontiguousarray(x) for x in pack(B)]
-            err = np.abs(res.distance - _search(pA, pB))
-            if err.max() > 1e-11:
-                failures.append(f"{label}: seeded and unseeded search differ by {err.max():.3g} m")
-            resid = np.linalg.norm(res.point_b - res.point_a - res.distance[:, None] * res.normal, axis=1)
-            if resid.max() > 1e-11:
-                failures.append(f"{label}: witness residual {resid.max():.3g} m")
+    used, failures = _agreement_with_the_search(families, lambda path: path == 0, "seeded search")
     assert used >= 10, f"only {used} rows fell back: too few to test"
     assert not failures, "\n".join(failures)
 
