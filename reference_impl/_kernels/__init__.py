@@ -19,8 +19,9 @@ installed package or the source tree.
 Importing the kernels changes no numba setting: ``numba.config.CACHE_DIR`` and the environment are
 left alone, so the user's own ``cache=True`` functions cache where they did before. The folder is
 chosen by a cache locator that numba consults first and that answers only for the files of this
-folder and of the package's own (``reference_impl/*.py``: the input checks' kernel). With a numba that has no such hook, the fallback is numba's own variable: ``NUMBA_CACHE_DIR``
-is set to the folder above, and only if the user has not set it.
+folder and of the package's own (``reference_impl/*.py``: the input checks' kernel). With a numba
+that has no such hook, the fallback is numba's own variable: ``NUMBA_CACHE_DIR`` is set to the folder
+above, and only if the user has not set it.
 """
 
 import hashlib

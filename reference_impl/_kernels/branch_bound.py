@@ -387,6 +387,17 @@ def _trust_region_bound(g1, g2, B11, B12, B22, tau):
 
 
 @njit(cache=True, inline="always")
+def semi_axis_range(L, e):
+    """``(largest, least)`` semi-axis of ellipsoid ``e``: the column norms of ``L[e]`` (2, 3, 3)."""
+    dmax, dmin = 0.0, np.inf
+    for a in range(3):
+        d = np.sqrt(L[e, 0, a] * L[e, 0, a] + L[e, 1, a] * L[e, 1, a] + L[e, 2, a] * L[e, 2, a])
+        dmax = max(dmax, d)
+        dmin = min(dmin, d)
+    return dmax, dmin
+
+
+@njit(cache=True, inline="always")
 def _face_point(face, s, t, out):
     axis = face // 2
     out[axis] = 1.0 - 2.0 * (face % 2)
@@ -470,12 +481,7 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
     # each ellipsoid's largest and least semi-axis (the second-order bound's third derivatives)
     axes = np.empty((2, ne))
     for e in range(ne):
-        axes[0, e] = 0.0
-        axes[1, e] = np.inf
-        for a in range(3):
-            d = np.sqrt(L[e, 0, a] * L[e, 0, a] + L[e, 1, a] * L[e, 1, a] + L[e, 2, a] * L[e, 2, a])
-            axes[0, e] = max(axes[0, e], d)
-            axes[1, e] = min(axes[1, e], d)
+        axes[0, e], axes[1, e] = semi_axis_range(L, e)
     # sine and cosine of half of each cap's radius (shrunk by a relative 1e-9) for the cells' test
     cap_half = np.empty((caps.shape[0], 2))
     for q in range(caps.shape[0]):

@@ -271,8 +271,9 @@ N_COLUMNS = 21
 @njit(cache=True, inline="always")
 def _volume_ball(V, i):
     """:func:`_ball` of packed volume ``i``."""
-    if V[i, COL_ELLIPSOID] != 0.0 and V[i, 14] == V[i, 15] and V[i, 15] == V[i, 16]:
-        return False, V[i, 14]
+    a = COL_SEMI_AXES
+    if V[i, COL_ELLIPSOID] != 0.0 and V[i, a] == V[i, a + 1] and V[i, a + 1] == V[i, a + 2]:
+        return False, V[i, a]
     return V[i, COL_ELLIPSOID] != 0.0, 0.0
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from ..tolerance import tol
-from .branch_bound import NORM_THIRD, STOPPED, branch_and_bound
+from .branch_bound import NORM_THIRD, STOPPED, branch_and_bound, semi_axis_range
 from .h_value import support_value
 from .two_ellipsoid import certified_solve, stationary_point
 from .vec import cross3, dot3, norm3
@@ -576,10 +576,7 @@ def _smooth_taylor(u, w, L, ne, g, Hm, e1, e2):
         y1 = L[e, 0, 1] * u[0] + L[e, 1, 1] * u[1] + L[e, 2, 1] * u[2]
         y2 = L[e, 0, 2] * u[0] + L[e, 1, 2] * u[1] + L[e, 2, 2] * u[2]
         yu[e] = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
-        for a in range(3):
-            d = np.sqrt(L[e, 0, a] * L[e, 0, a] + L[e, 1, a] * L[e, 1, a] + L[e, 2, a] * L[e, 2, a])
-            dmax[e] = max(dmax[e], d)
-            dmin[e] = min(dmin[e], d)
+        dmax[e], dmin[e] = semi_axis_range(L, e)
         if not dmin[e] > 0.0:
             return val, g1, g2, h11, h12, h22, -np.inf, 0.0, dmax, dmin, yu
         size += dmax[e] * dmax[e] / dmin[e]
