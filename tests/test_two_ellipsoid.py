@@ -350,3 +350,66 @@ def test_paths_by_category(kinds):
     assert counts["far"]["exhaustive"] == counts["near"]["exhaustive"] == 0, counts
     assert counts["far"]["separated"] > 0 and counts["near"]["separated"] > 0, counts
     assert counts["shallow"]["separated"] == counts["deep"]["separated"] == 0, counts
+
+
+def _folded_body_cases(kinds, rng):
+    """``(c, r, L, S, k, u, xi0, xi1, twist, scale)`` per row of the pairs under test: the problem, a
+    stationary point of ``H`` where the walk reaches one (else a random direction: the body is a valid
+    bound anywhere), and the aligned twist there."""
+    from reference_impl._kernels import two_ellipsoid as te
+
+    cases = []
+    for A, B in _pairs_under_test(kinds, rng).values():
+        pA = [np.ascontiguousarray(x) for x in pack(A)]
+        pB = [np.ascontiguousarray(x) for x in pack(B)]
+        for i in range(len(A)):
+            c, L, S = np.empty(3), np.empty((2, 3, 3)), np.zeros((2, 3))
+            r, k, scale = te.pair_problem(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5],
+                                          i, c, L, S)
+            _best, s0, s1, s2 = te._best_start(c, r, L, S, k)
+            done, u0, u1, u2, _h, _w, xi0, xi1 = te.stationary_point(c, r, L, S, k, CERTIFICATE_TOL * scale,
+                                                                      s0, s1, s2, np.empty((12, 3)))
+            u = np.array([u0, u1, u2])
+            if not done:
+                u = rng.normal(size=3)
+                u /= np.linalg.norm(u)
+                xi0 = xi1 = np.nan
+            twist = te._aligned_twist(L, *u, False, np.empty((3, 3)))
+            cases.append((c, r, L, S, k, u, xi0, xi1, twist, scale))
+    return cases
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_ball_in_folded_body_agrees_with_the_bodys_exact_minimum(kinds):
+    """The S-lemma test of the folded inner body (``ball_in_folded_body``) against two oracles of the same
+    body: its exact minimum (``inner_bound`` with every segment folded, by the eigen-decomposition and
+    the one-ellipsoid solvers) and a dense sample of ``G`` on the sphere. It never proves a target above
+    the sampled minimum, whatever the target, and it proves the certificate's own target
+    ``H(u) - tol`` wherever the exact minimum clears it by half the tolerance (the body touches ``M``
+    at ``u``, where its multiplier is the right one)."""
+    from reference_impl._kernels import two_ellipsoid as te
+
+    rng = np.random.default_rng([13, *map(len, kinds)])
+    sphere = rng.normal(size=(20_000, 3))
+    sphere /= np.linalg.norm(sphere, axis=1)[:, None]
+    work = np.empty((9, 3))
+    touching = missed = 0
+    failures = []
+    for c, r, L, S, k, u, xi0, xi1, twist, scale in _folded_body_cases(kinds, rng):
+        tol = CERTIFICATE_TOL * scale
+        exact, _g0, _g1, _g2 = te.inner_bound(c, r, L, S, k, *u, twist, False, -1, xi0, xi1, 0.0, 0.0, 0.0,
+                                              -np.inf, work)
+        cx, cy, cz = te._inner_body(c, L, S, k, *u, twist, False, -1, xi0, xi1, 0.0, 0.0, 0.0, work)
+        LG = work[0:3].copy()
+        sampled = (sphere @ np.array([cx, cy, cz]) + r + np.linalg.norm(sphere @ LG, axis=1)).min()
+        certificate_target = te._h(c, r, L, S, k, *u) - tol
+        for target in (certificate_target, exact - 1e-9 * scale, exact - 1e-3 * scale, sampled + 1e-12 * scale,
+                       exact + 1e-6 * scale):
+            if te.ball_in_folded_body(c, r, L, S, k, *u, twist, xi0, xi1, target, work) and target > sampled:
+                failures.append(f"proved {target:.17g} above the sampled minimum {sampled:.17g}")
+        if exact >= certificate_target + 0.5 * tol and certificate_target > r:
+            touching += 1
+            missed += not te.ball_in_folded_body(c, r, L, S, k, *u, twist, xi0, xi1, certificate_target, work)
+    assert not failures, "\n".join(failures[:10])
+    assert touching >= 40, f"only {touching} bodies touch M at u: too few to test"
+    assert missed == 0, f"{missed} of {touching} touching bodies did not prove H(u) - tol"

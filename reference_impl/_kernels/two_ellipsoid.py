@@ -635,6 +635,42 @@ def _base_map(a0, a1, a2, b0, b1, b2, reflect, Q):
         Q[2, n] -= pq * p2
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _inner_body(c, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, hz, work):
+    """The inner body of :func:`inner_bound` (same arguments): writes ``L_G`` to ``work[0:3]`` (``work[3:9]``
+    is work space) and returns the centre ``c'`` with the half-space and the linear minorants in it."""
+    LG = work[0:3]
+    V = work[3:6]
+    A = work[6:9]
+    a0, a1, a2, b0, b1, b2 = _touching_axes(L, u0, u1, u2)
+    _base_map(a0, a1, a2, b0, b1, b2, reflect, A)
+    # Q = R_b(twist) Q_0 = cos Q_0 + sin [b]_x Q_0 + (1 - cos) b (b^T Q_0), into V
+    ct, st = np.cos(twist), np.sin(twist)
+    for n in range(3):
+        q0, q1, q2 = A[0, n], A[1, n], A[2, n]
+        bq = (1.0 - ct) * (b0 * q0 + b1 * q1 + b2 * q2)
+        V[0, n] = ct * q0 + st * (b1 * q2 - b2 * q1) + bq * b0
+        V[1, n] = ct * q1 + st * (b2 * q0 - b0 * q2) + bq * b1
+        V[2, n] = ct * q2 + st * (b0 * q1 - b1 * q0) + bq * b2
+    for i in range(3):
+        for m in range(3):
+            LG[i, m] = L[0, i, m] + L[1, i, 0] * V[m, 0] + L[1, i, 1] * V[m, 1] + L[1, i, 2] * V[m, 2]
+    cx, cy, cz = c[0] - hx, c[1] - hy, c[2] - hz
+    for j in range(k):
+        if j == keep or keep == BOTH_SEGMENTS:
+            continue
+        xj = xi0 if j == 0 else xi1
+        if xj == xj:
+            cx, cy, cz = cx + xj * S[j, 0], cy + xj * S[j, 1], cz + xj * S[j, 2]
+            continue
+        sg = 1.0 if S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2 >= 0.0 else -1.0
+        for i in range(3):
+            LG[i, 0] += sg * S[j, i] * b0
+            LG[i, 1] += sg * S[j, i] * b1
+            LG[i, 2] += sg * S[j, i] * b2
+    return cx, cy, cz
+
+
 @njit(cache=True, error_model="numpy")
 def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, hz, target, work):
     """A lower bound of ``min H`` that is tight at the direction ``u``, and the direction of its minimum.
@@ -686,32 +722,7 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
     LG = work[0:3]
     V = work[3:6]
     A = work[6:9]
-    a0, a1, a2, b0, b1, b2 = _touching_axes(L, u0, u1, u2)
-    _base_map(a0, a1, a2, b0, b1, b2, reflect, A)
-    # Q = R_b(twist) Q_0 = cos Q_0 + sin [b]_x Q_0 + (1 - cos) b (b^T Q_0), into V
-    ct, st = np.cos(twist), np.sin(twist)
-    for n in range(3):
-        q0, q1, q2 = A[0, n], A[1, n], A[2, n]
-        bq = (1.0 - ct) * (b0 * q0 + b1 * q1 + b2 * q2)
-        V[0, n] = ct * q0 + st * (b1 * q2 - b2 * q1) + bq * b0
-        V[1, n] = ct * q1 + st * (b2 * q0 - b0 * q2) + bq * b1
-        V[2, n] = ct * q2 + st * (b0 * q1 - b1 * q0) + bq * b2
-    for i in range(3):
-        for m in range(3):
-            LG[i, m] = L[0, i, m] + L[1, i, 0] * V[m, 0] + L[1, i, 1] * V[m, 1] + L[1, i, 2] * V[m, 2]
-    cx, cy, cz = c[0] - hx, c[1] - hy, c[2] - hz
-    for j in range(k):
-        if j == keep or keep == BOTH_SEGMENTS:
-            continue
-        xj = xi0 if j == 0 else xi1
-        if xj == xj:
-            cx, cy, cz = cx + xj * S[j, 0], cy + xj * S[j, 1], cz + xj * S[j, 2]
-            continue
-        sg = 1.0 if S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2 >= 0.0 else -1.0
-        for i in range(3):
-            LG[i, 0] += sg * S[j, i] * b0
-            LG[i, 1] += sg * S[j, i] * b1
-            LG[i, 2] += sg * S[j, i] * b2
+    cx, cy, cz = _inner_body(c, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, hz, work)
     for i in range(3):
         for j in range(3):
             A[i, j] = LG[i, 0] * LG[j, 0] + LG[i, 1] * LG[j, 1] + LG[i, 2] * LG[j, 2]
@@ -760,6 +771,96 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
     g1 = V[1, 0] * v0 + V[1, 1] * v1 + V[1, 2] * v2
     g2 = V[2, 0] * v0 + V[2, 1] * v1 + V[2, 2] * v2
     return lower, g0, g1, g2
+
+
+@njit(cache=True, error_model="numpy")
+def ball_in_folded_body(c, r, L, S, k, u0, u1, u2, twist, xi0, xi1, target, work):
+    """Whether the inner body of :func:`inner_bound` with every segment folded (``keep = -1``, no half-space)
+    proves ``min H >= target``: the S-lemma instead of the body's exact minimum, for a fraction of its cost.
+
+    That body's ``G`` is the support function of ``E + B(0, r)``, ``E = {c' + L_G x : |x| <= 1}``, so
+    ``min G >= target`` iff the ball ``B(0, rho)``, ``rho = target - r``, lies in ``E``. For any ``mu > 0``
+    with ``B = mu L_G L_G^T - I`` positive definite, ``s = 1 - mu rho^2 - mu c'^T B^-1 c' >= 0`` proves it
+    (the S-lemma; ``docs/kernels.md``), and ``mu = 1 / (|L_G^T u| rho)`` is the multiplier of a ball
+    touching ``E`` at ``u``. ``c'^T B^-1 c'`` comes from the Cholesky factor ``R`` of ``B``: the computed
+    value is exact for a matrix within ``delta = 32 eps (mu |L_G|_F^2 + 1)`` of ``B`` (forming ``B``, the
+    factorisation and the substitution), which moves it by at most ``delta |B^-1 c'|^2 / (1 - delta /
+    lambda_min)``, with ``lambda_min >= 1 / |R^-1|_F^2`` from the computed inverse of the factor. ``rho``
+    carries the margin of :func:`inner_bound` for the rounding of ``Q`` (16 ulps of the body's size).
+
+    Parameters
+    ----------
+    c, r, L, S, k, u0, u1, u2, twist, xi0, xi1, target
+        As in :func:`inner_bound` (``reflect`` False).
+    work : array, shape (9, 3)
+
+    Returns
+    -------
+    bool
+        True when proven; False is no verdict (the exact minimum may still reach ``target``).
+    """
+    LG = work[0:3]
+    cx, cy, cz = _inner_body(c, L, S, k, u0, u1, u2, twist, False, -1, xi0, xi1, 0.0, 0.0, 0.0, work)
+    fro = 0.0
+    for i in range(3):
+        for m in range(3):
+            fro += LG[i, m] * LG[i, m]
+    size = r + np.sqrt(cx * cx + cy * cy + cz * cz) + np.sqrt(3.0 * fro)
+    rho = target - r + 16.0 * EPS * size
+    y0 = LG[0, 0] * u0 + LG[1, 0] * u1 + LG[2, 0] * u2
+    y1 = LG[0, 1] * u0 + LG[1, 1] * u1 + LG[2, 1] * u2
+    y2 = LG[0, 2] * u0 + LG[1, 2] * u1 + LG[2, 2] * u2
+    mu = 1.0 / (np.sqrt(y0 * y0 + y1 * y1 + y2 * y2) * rho)
+    if not (rho > 0.0 and mu > 0.0 and mu < np.inf):
+        return False
+    # B = mu L_G L_G^T - I and its Cholesky factor (rows l0., l1., l2.)
+    b00 = mu * (LG[0, 0] * LG[0, 0] + LG[0, 1] * LG[0, 1] + LG[0, 2] * LG[0, 2]) - 1.0
+    b11 = mu * (LG[1, 0] * LG[1, 0] + LG[1, 1] * LG[1, 1] + LG[1, 2] * LG[1, 2]) - 1.0
+    b22 = mu * (LG[2, 0] * LG[2, 0] + LG[2, 1] * LG[2, 1] + LG[2, 2] * LG[2, 2]) - 1.0
+    b01 = mu * (LG[0, 0] * LG[1, 0] + LG[0, 1] * LG[1, 1] + LG[0, 2] * LG[1, 2])
+    b02 = mu * (LG[0, 0] * LG[2, 0] + LG[0, 1] * LG[2, 1] + LG[0, 2] * LG[2, 2])
+    b12 = mu * (LG[1, 0] * LG[2, 0] + LG[1, 1] * LG[2, 1] + LG[1, 2] * LG[2, 2])
+    if not b00 > 0.0:
+        return False
+    l00 = np.sqrt(b00)
+    l10, l20 = b01 / l00, b02 / l00
+    p11 = b11 - l10 * l10
+    if not p11 > 0.0:
+        return False
+    l11 = np.sqrt(p11)
+    l21 = (b12 - l20 * l10) / l11
+    p22 = b22 - l20 * l20 - l21 * l21
+    if not p22 > 0.0:
+        return False
+    l22 = np.sqrt(p22)
+    # the inverse X of the factor: |R^-1|_F <= |X|_F / (1 - 4 eps |R|_F |X|_F) bounds lambda_min below
+    x00, x11, x22 = 1.0 / l00, 1.0 / l11, 1.0 / l22
+    x10 = -l10 * x00 / l11
+    x21 = -l21 * x11 / l22
+    x20 = -(l20 * x00 + l21 * x10) / l22
+    xf = np.sqrt(x00 * x00 + x11 * x11 + x22 * x22 + x10 * x10 + x21 * x21 + x20 * x20)
+    rf = np.sqrt(l00 * l00 + l10 * l10 + l20 * l20 + l11 * l11 + l21 * l21 + l22 * l22)
+    shrink = 1.0 - 4.0 * EPS * rf * xf
+    if not shrink > 0.5:
+        return False
+    inv_f = xf / shrink
+    delta = 32.0 * EPS * (mu * fro + 1.0)
+    lam_lo = 1.0 / (inv_f * inv_f) - delta
+    if not lam_lo > 2.0 * delta:
+        return False
+    # z = R^-1 c' (forward substitution) gives c'^T B^-1 c' = |z|^2 for the perturbed B; w = X^T z is
+    # B^-1 c', whose length sets how far the perturbation can move it
+    z0 = cx / l00
+    z1 = (cy - l10 * z0) / l11
+    z2 = (cz - l20 * z0 - l21 * z1) / l22
+    q = z0 * z0 + z1 * z1 + z2 * z2
+    w0 = x00 * z0 + x10 * z1 + x20 * z2
+    w1 = x11 * z1 + x21 * z2
+    w2 = x22 * z2
+    wmax = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2) * (1.0 + 4.0 * EPS) + 16.0 * EPS * inv_f * inv_f * rf * np.sqrt(q)
+    t1 = mu * rho * rho * (1.0 + 8.0 * EPS)
+    t2 = mu * (q * (1.0 + 8.0 * EPS) + delta * wmax * wmax / (1.0 - delta / lam_lo))
+    return 1.0 - t1 - t2 - 8.0 * EPS * (1.0 + t1 + t2) >= 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -964,6 +1065,8 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
     # enumeration (about 3.5x a one-segment body), and the other segment alone certifies about 40% of
     # the rows the first one does not
     aligned_rotation = _aligned_twist(L, u0, u1, u2, False, work[0:3])
+    if not half and ball_in_folded_body(c, r, L, S, k, u0, u1, u2, aligned_rotation, xi0, xi1, target, work):
+        return target, u0, u1, u2
     aligned_reflection = np.nan
     kinds = 3 if k == 2 and not half else 1
     for m in range(2 * kinds):
