@@ -413,3 +413,37 @@ def test_ball_in_folded_body_agrees_with_the_bodys_exact_minimum(kinds):
     assert not failures, "\n".join(failures[:10])
     assert touching >= 40, f"only {touching} bodies touch M at u: too few to test"
     assert missed == 0, f"{missed} of {touching} touching bodies did not prove H(u) - tol"
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_inner_bound_schedule_stops_at_a_lower_minimiser(kinds):
+    """At a stationary point ``u`` of ``H`` above the global minimum (the walk ended in a shallower basin),
+    the schedule of inner bodies (``_best_inner_bound``) never certifies ``H(u) - tol``, and in most such
+    rows it returns the direction of a body's minimum where ``H`` is below that target (it stops at the
+    first), where the walk restarts. Such rows are found among random body-sized pairs by the exact
+    distance."""
+    from reference_impl._kernels import two_ellipsoid as te
+
+    rng = np.random.default_rng([17, *map(len, kinds)])
+    A, B = body_sized_batch(kinds[0], 20_000, rng), body_sized_batch(kinds[1], 20_000, rng)
+    exact = -ri.signed_distance(A, B).distance
+    pA = [np.ascontiguousarray(x) for x in pack(A)]
+    pB = [np.ascontiguousarray(x) for x in pack(B)]
+    shallow = lower_found = 0
+    for i in np.nonzero(exact > 0.0)[0]:
+        c, L, S = np.empty(3), np.empty((2, 3, 3)), np.zeros((2, 3))
+        r, k, scale = te.pair_problem(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], i,
+                                      c, L, S)
+        tol = CERTIFICATE_TOL * scale
+        _best, s0, s1, s2 = te._best_start(c, r, L, S, k)
+        done, u0, u1, u2, h, witness, xi0, xi1 = te.stationary_point(c, r, L, S, k, tol, s0, s1, s2,
+                                                                      np.empty((12, 3)))
+        if not (done and witness <= tol and h > exact[i] + 1e-6 * scale):
+            continue
+        shallow += 1
+        lower, g0, g1, g2 = te._best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, h - tol, 0.0, 0.0, 0.0,
+                                                 np.empty((9, 3)))
+        assert lower < h - tol, (i, lower, h)
+        lower_found += te._h(c, r, L, S, k, g0, g1, g2) < h - tol
+    assert shallow >= 2, f"only {shallow} rows whose walk ends above the global minimum"
+    assert lower_found >= 0.5 * shallow, f"a lower direction returned in {lower_found} of {shallow} rows"

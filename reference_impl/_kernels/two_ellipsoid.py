@@ -1044,6 +1044,9 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
     refinement of its best (:func:`_twist_grid`). With a half-space ``h`` (see :func:`inner_bound`),
     only the segment nearest its kink circle is kept, beside the half-space term.
 
+    A failed body whose own minimiser ``g`` has ``H(g) < target`` ends the schedule at once: ``min H`` is
+    below the target, so no body can reach it (the caller restarts its walk at ``g``).
+
     Returns ``(lower, g0, g1, g2)``: the bound and the direction of its inner body's minimum."""
     lower = -np.inf
     g0, g1, g2 = u0, u1, u2
@@ -1082,6 +1085,8 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
             lower, g0, g1, g2 = lo, q0, q1, q2
             if lower >= target:
                 return lower, g0, g1, g2
+        if _h(c, r, L, S, k, q0, q1, q2) < target:
+            return lo, q0, q1, q2
     if k == 0:
         # then a grid of twists and a golden-section refinement of its best (with a segment kept
         # exact the grid's bodies mostly need the exhaustive one-ellipsoid solve, and seldom certify:
@@ -1095,7 +1100,7 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
 def _twist_grid(c, r, L, S, k, u0, u1, u2, keep, xi0, xi1, target, hx, hy, hz, work, lower, g0, g1, g2):
     """The grid of :func:`_best_inner_bound`: ``TWISTS`` twists of both families, then golden-section
     steps between the best one's neighbours; returns the best ``(lower, g0, g1, g2)`` so far (stopping at
-    ``target``)."""
+    ``target``, or at a body whose minimiser is below it, which it returns)."""
     step = 2.0 * np.pi / TWISTS
     top = -np.inf
     top_twist = 0.0
@@ -1110,6 +1115,8 @@ def _twist_grid(c, r, L, S, k, u0, u1, u2, keep, xi0, xi1, target, hx, hy, hz, w
                 lower, g0, g1, g2 = lo, q0, q1, q2
                 if lower >= target:
                     return lower, g0, g1, g2
+            if _h(c, r, L, S, k, q0, q1, q2) < target:
+                return lo, q0, q1, q2
     # golden-section refinement of the best twist between its neighbours on the grid
     lo_t, hi_t = top_twist - step, top_twist + step
     x1 = hi_t - GOLDEN * (hi_t - lo_t)
