@@ -442,7 +442,7 @@ def test_inner_bound_schedule_stops_at_a_lower_minimiser(kinds):
             continue
         shallow += 1
         lower, g0, g1, g2 = te._best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, h - tol, 0.0, 0.0, 0.0,
-                                                 np.empty((9, 3)))
+                                                 np.empty((9, 3)), np.bool_(True))
         assert lower < h - tol, (i, lower, h)
         lower_found += te._h(c, r, L, S, k, g0, g1, g2) < h - tol
     assert shallow >= 2, f"only {shallow} rows whose walk ends above the global minimum"

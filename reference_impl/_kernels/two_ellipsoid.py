@@ -905,7 +905,9 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
     whose own minimiser is lower restarts the walk there. Otherwise the walk from that minimiser finds
     a second basin's minimum ``v`` (or comes back to ``u``), and :func:`_two_halves` tries one inner body
     per half of the sphere, split between ``u`` and ``v``: a pair whose ``H`` has two basins of nearly
-    equal depth needs that, since a body tight at ``u`` cannot also reach up to ``H`` near ``v``.
+    equal depth needs that, since a body tight at ``u`` cannot also reach up to ``H`` near ``v``. For a
+    pair without segments the twist grid of :func:`_twist_grid` at ``u`` comes last, after the two
+    halves.
 
     Parameters
     ----------
@@ -938,7 +940,7 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
         if not witness <= tol or h < -tol:
             return REFUSED, h  # h < 0: the bodies are apart after all, which the separated path certifies
         lower, g0, g1, g2 = _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, h - tol, 0.0, 0.0, 0.0,
-                                              work[3:12])
+                                              work[3:12], np.bool_(False))
         if lower >= h - tol:
             return ONE_BODY, h
         gn = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
@@ -957,7 +959,22 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
         certified = done and _two_halves(c, r, L, S, k, u0, u1, u2, xi0, xi1, v0, v1, v2, yi0, yi1, h - tol,
                                          work[3:12])
         work[2, 0], work[2, 1] = t0, t1
-        return TWO_HALVES if certified else REFUSED, h
+        if certified:
+            return TWO_HALVES, h
+        if k > 0:
+            return REFUSED, h
+        # a pair without segments: the twist grid at u last (it seldom certifies, and where H has a second
+        # basin of nearly equal depth the two halves mostly do, at less cost than the grid's bodies)
+        lower, g0, g1, g2 = _twist_grid(c, r, L, S, k, u0, u1, u2, -1, xi0, xi1, h - tol, 0.0, 0.0, 0.0,
+                                        work[3:12], -np.inf, u0, u1, u2)
+        if lower >= h - tol:
+            return ONE_BODY, h
+        gn = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+        if not gn > 0.0:
+            return REFUSED, h
+        s0, s1, s2 = g0 / gn, g1 / gn, g2 / gn
+        if not _h(c, r, L, S, k, s0, s1, s2) < h - tol:
+            return REFUSED, h
     return REFUSED, _h(c, r, L, S, k, u_out[0], u_out[1], u_out[2])
 
 
@@ -995,10 +1012,12 @@ def _two_halves(c, r, L, S, k, u0, u1, u2, xi0, xi1, v0, v1, v2, yi0, yi1, targe
         size += np.sqrt(S[j, 0] * S[j, 0] + S[j, 1] * S[j, 1] + S[j, 2] * S[j, 2])
     lam = 2.0 * size / nn
     hx, hy, hz = lam * n0, lam * n1, lam * n2
-    lower, _g0, _g1, _g2 = _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work)
+    lower, _g0, _g1, _g2 = _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work,
+                                             np.bool_(True))
     if not lower >= target:
         return False
-    lower, _g0, _g1, _g2 = _best_inner_bound(c, r, L, S, k, v0, v1, v2, yi0, yi1, target, -hx, -hy, -hz, work)
+    lower, _g0, _g1, _g2 = _best_inner_bound(c, r, L, S, k, v0, v1, v2, yi0, yi1, target, -hx, -hy, -hz, work,
+                                             np.bool_(True))
     return lower >= target
 
 
@@ -1036,13 +1055,13 @@ def _aligned_twist(L, u0, u1, u2, reflect, Q):
 
 
 @njit(cache=True, error_model="numpy")
-def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work):
+def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work, grid):
     """The largest :func:`inner_bound` over the schedule, stopping as soon as one reaches ``target``: the
     aligned rotation of :func:`_aligned_twist`, then the aligned reflection, each with the segment nearest
     its kink circle kept exact and, with two segments, then the other and then both (cheapest and most
     often certifying first); for a pair without segments, then a grid of twists and a golden-section
-    refinement of its best (:func:`_twist_grid`). With a half-space ``h`` (see :func:`inner_bound`),
-    only the segment nearest its kink circle is kept, beside the half-space term.
+    refinement of its best (:func:`_twist_grid`) if ``grid``. With a half-space ``h`` (see
+    :func:`inner_bound`), only the segment nearest its kink circle is kept, beside the half-space term.
 
     A failed body whose own minimiser ``g`` has ``H(g) < target`` ends the schedule at once: ``min H`` is
     below the target, so no body can reach it (the caller restarts its walk at ``g``).
@@ -1087,7 +1106,7 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
                 return lower, g0, g1, g2
         if _h(c, r, L, S, k, q0, q1, q2) < target:
             return lo, q0, q1, q2
-    if k == 0:
+    if k == 0 and grid:
         # then a grid of twists and a golden-section refinement of its best (with a segment kept
         # exact the grid's bodies mostly need the exhaustive one-ellipsoid solve, and seldom certify:
         # on deep EC-EC pairs it cost a fifth of the time and certified no row)
