@@ -895,6 +895,15 @@ def _best_start(c, r, L, S, k):
     return best, s0, s1, s2
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _direction(g0, g1, g2):
+    """``(g != 0, g / |g|)``: where a failed inner body points the walk."""
+    gn = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+    if not gn > 0.0:
+        return False, g0, g1, g2
+    return True, g0 / gn, g1 / gn, g2 / gn
+
+
 @njit(cache=True, error_model="numpy")
 def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
     """Certified ``min H`` of any two-ellipsoid pair (penetrating, touching or separated), or a refusal.
@@ -943,10 +952,9 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
                                               work[3:12], np.bool_(False))
         if lower >= h - tol:
             return ONE_BODY, h
-        gn = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
-        if not gn > 0.0:
+        moved, s0, s1, s2 = _direction(g0, g1, g2)
+        if not moved:
             return REFUSED, h
-        s0, s1, s2 = g0 / gn, g1 / gn, g2 / gn
         if _h(c, r, L, S, k, s0, s1, s2) < h - tol:
             continue
         # H is not lower where the inner body is too thin: often a second basin of H is there, and
@@ -969,11 +977,8 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
                                         work[3:12], -np.inf, u0, u1, u2)
         if lower >= h - tol:
             return ONE_BODY, h
-        gn = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
-        if not gn > 0.0:
-            return REFUSED, h
-        s0, s1, s2 = g0 / gn, g1 / gn, g2 / gn
-        if not _h(c, r, L, S, k, s0, s1, s2) < h - tol:
+        moved, s0, s1, s2 = _direction(g0, g1, g2)
+        if not (moved and _h(c, r, L, S, k, s0, s1, s2) < h - tol):
             return REFUSED, h
     return REFUSED, _h(c, r, L, S, k, u_out[0], u_out[1], u_out[2])
 
