@@ -354,8 +354,9 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("results", type=Path, help="pytest-benchmark JSON file")
         else:
             p.add_argument("--select", default=None, help="pytest -k expression (default: all; quick: "
-                                                          f"'{QUICK_DESELECT}'); a baseline of selected "
-                                                          "benchmarks keeps the other entries")
+                                                          f"'{QUICK_DESELECT}'); a check of selected "
+                                                          "benchmarks compares only those, a baseline of "
+                                                          "them keeps the other entries")
             p.add_argument("--json", type=Path, default=None, help="also keep the run's JSON here")
         p.add_argument("--quick", action="store_true", help="the quick sizes (CI); its own baseline section")
         p.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
@@ -392,6 +393,9 @@ def main(argv: list[str] | None = None) -> int:
         baseline = _read_baseline(args.baseline, section)
         if not baseline:
             print(f"benchcheck: {args.baseline} has no '{section}' section; run `make bench-baseline`", file=sys.stderr)
+        if getattr(args, "select", None) is not None:
+            # a selection checks what it ran: the baseline's other benchmarks were not asked for
+            baseline = {name: ratio for name, ratio in baseline.items() if name in results}
         rows = compare(results, baseline, args.tolerance)
         for attempt in range(getattr(args, "retries", 0)):
             retry = [results[r.name]["nodeid"] for r in failed(rows) if r.name in results]

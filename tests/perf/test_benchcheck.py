@@ -170,3 +170,26 @@ def test_a_quick_selection_narrows_the_quick_run(monkeypatch, tmp_path):
     assert seen["k"] == benchcheck.QUICK_DESELECT
     assert benchcheck.run_benchmarks(tmp_path / "run.json", quick=False, select="exact_batch") == 0
     assert seen == {"k": "exact_batch", "quick": None}
+
+
+def test_a_check_of_selected_benchmarks_compares_only_those(monkeypatch, tmp_path, capsys):
+    """``check --select``: the baseline's benchmarks outside the selection are not reported missing
+    (nor fail the check); a selected one that regressed still fails it."""
+    path = tmp_path / "baseline.json"
+    benchcheck._write_baseline(path, "full", {"a": entry(0.1), "b": entry(0.5)}, "cpu A")
+
+    def fake_run(json_path, quick, targets=None, select=None):
+        json_path.write_text(json.dumps({"benchmarks": [
+            {"name": "a", "fullname": "tests/benchmarks/x.py::a", "stats": {"min": 1.0, "median": 1.0},
+             "extra_info": {"ns_per_pair": 10_000.0, "ns_per_pair_min": 10_000.0, "coal_ns_per_call": 1e6,
+                            "ratio_to_coal": ratio}}]}))
+        return 0
+
+    monkeypatch.setattr(benchcheck, "run_benchmarks", fake_run)
+    ratio = 0.1
+    assert benchcheck.main(["check", "--select", "a", "--baseline", str(path), "--retries", "0"]) == 0
+    assert "missing" not in capsys.readouterr().out
+    ratio = 0.2
+    assert benchcheck.main(["check", "--select", "a", "--baseline", str(path), "--retries", "0"]) == 1
+    assert benchcheck.main(["check", "--baseline", str(path), "--retries", "0"]) == 1
+    assert "missing" in capsys.readouterr().out
