@@ -119,6 +119,18 @@ def merge_best(first: dict[str, dict], retry: dict[str, dict]) -> dict[str, dict
     return merged
 
 
+def merged_json(first: Path, retries: list[Path], results: dict[str, dict]) -> dict:
+    """The first run's pytest-benchmark JSON with each re-run benchmark's entry taken from the attempt
+    whose figures ``results`` kept (:func:`merge_best`): the figures the check judged."""
+    data = json.loads(first.read_text())
+    for path in retries:
+        figures = load_results(path)
+        kept = {b["name"]: b for b in json.loads(path.read_text())["benchmarks"]
+                if figures.get(b["name"]) == results.get(b["name"])}
+        data["benchmarks"] = [kept.get(b["name"], b) for b in data["benchmarks"]]
+    return data
+
+
 def compare(results: dict[str, dict], baseline: dict[str, dict], tolerance: float = TOLERANCE) -> list[Row]:
     """Compare the ratios of a run with the baseline's.
 
@@ -357,7 +369,8 @@ def main(argv: list[str] | None = None) -> int:
                                                           f"'{QUICK_DESELECT}'); a check of selected "
                                                           "benchmarks compares only those, a baseline of "
                                                           "them keeps the other entries")
-            p.add_argument("--json", type=Path, default=None, help="also keep the run's JSON here")
+            p.add_argument("--json", type=Path, default=None, help="also keep the run's JSON here (a check: with "
+                                                                   "the re-runs' better figures in it)")
         p.add_argument("--quick", action="store_true", help="the quick sizes (CI); its own baseline section")
         p.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
         p.add_argument("--tolerance", type=float, default=TOLERANCE)
@@ -382,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
             results = _run(args, tmp, runs)
             if results is None:
                 return 2
-            if args.json is not None:
+            if args.json is not None and args.command == "baseline":
                 atomic_write_bytes(args.json, (tmp / "run.json").read_bytes())
         if args.command == "baseline":
             _write_baseline(args.baseline, section, results, describe_machine()["cpu"], keep_larger=args.keep_larger,
@@ -397,6 +410,7 @@ def main(argv: list[str] | None = None) -> int:
             # a selection checks what it ran: the baseline's other benchmarks were not asked for
             baseline = {name: ratio for name, ratio in baseline.items() if name in results}
         rows = compare(results, baseline, args.tolerance)
+        retried = []
         for attempt in range(getattr(args, "retries", 0)):
             retry = [results[r.name]["nodeid"] for r in failed(rows) if r.name in results]
             if not retry:
@@ -405,8 +419,12 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             again = tmp / f"retry{attempt}.json"
             if run_benchmarks(again, args.quick, targets=retry) == 0:
+                retried.append(again)
                 results = merge_best(results, load_results(again))
                 rows = compare(results, baseline, args.tolerance)
+        if getattr(args, "json", None) is not None:
+            merged = merged_json(tmp / "run.json", retried, results)
+            atomic_write_bytes(args.json, json.dumps(merged, indent=1).encode())
         print(format_table(rows, args.tolerance))
         return 1 if failed(rows) else 0
 

@@ -193,3 +193,30 @@ def test_a_check_of_selected_benchmarks_compares_only_those(monkeypatch, tmp_pat
     assert benchcheck.main(["check", "--select", "a", "--baseline", str(path), "--retries", "0"]) == 1
     assert benchcheck.main(["check", "--baseline", str(path), "--retries", "0"]) == 1
     assert "missing" in capsys.readouterr().out
+
+
+def test_the_kept_json_of_a_check_has_the_figures_it_judged(monkeypatch, tmp_path):
+    """``check --json``: a benchmark that failed and passed on its re-run is kept with the re-run's entry
+    (the report and the history read this file); the others keep the first run's."""
+    path = tmp_path / "baseline.json"
+    benchcheck._write_baseline(path, "full", {"a": entry(0.1), "b": entry(0.5)}, "cpu A")
+
+    def bench(name, ratio, tag):
+        return {"name": name, "fullname": f"tests/benchmarks/x.py::{name}", "stats": {"min": 1.0, "median": 1.0},
+                "extra_info": {"ns_per_pair": 10_000.0, "ns_per_pair_min": 10_000.0, "coal_ns_per_call": 1e6,
+                               "ratio_to_coal": ratio, "tag": tag}}
+
+    def fake_run(json_path, quick, targets=None, select=None):
+        if targets is None:
+            found = [bench("a", 0.2, "first"), bench("b", 0.5, "first")]
+        else:
+            found = [bench("a", 0.1, "retry")]
+        json_path.write_text(json.dumps({"benchmarks": found}))
+        return 0
+
+    monkeypatch.setattr(benchcheck, "run_benchmarks", fake_run)
+    kept = tmp_path / "check.json"
+    assert benchcheck.main(["check", "--baseline", str(path), "--retries", "1", "--json", str(kept)]) == 0
+    tags = {b["name"]: b["extra_info"]["tag"] for b in json.loads(kept.read_text())["benchmarks"]}
+    assert tags == {"a": "retry", "b": "first"}
+    assert load_results(kept)["a"]["ratio"] == 0.1
