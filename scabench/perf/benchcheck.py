@@ -408,7 +408,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"benchcheck: {args.baseline} has no '{section}' section; run `make bench-baseline`", file=sys.stderr)
         if getattr(args, "select", None) is not None:
             # a selection checks what it ran: the baseline's other benchmarks were not asked for
-            baseline = {name: ratio for name, ratio in baseline.items() if name in results}
+            baseline = {name: kept for name, kept in baseline.items() if name in results}
         rows = compare(results, baseline, args.tolerance)
         retried = []
         for attempt in range(getattr(args, "retries", 0)):
