@@ -12,7 +12,10 @@ body; everything else falls back to the exhaustive search. Checked here:
 - it refuses every penetrating pair, and a certificate it cannot meet (negative tolerance);
 - the penetrating path agrees with the exhaustive search on the same families (plus barely
   overlapping pairs) and the seeded sets, and which path answers each category (``fallback_counts``);
-- an ellipsoid with three equal semi-axes is answered as the ball (or capsule) it is.
+- an ellipsoid with three equal semi-axes is answered as the ball (or capsule) it is;
+- the S-lemma test of the folded inner body against that body's exact minimum and a dense sample;
+- the schedule of inner bodies at a shallower basin's stationary point: no certificate, and a lower
+  direction to restart from.
 """
 
 from __future__ import annotations
