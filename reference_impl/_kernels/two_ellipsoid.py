@@ -1124,7 +1124,7 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
 def _twist_grid(c, r, L, S, k, u0, u1, u2, keep, xi0, xi1, target, hx, hy, hz, work, lower, g0, g1, g2):
     """The grid of :func:`_best_inner_bound`: ``TWISTS`` twists of both families, then golden-section
     steps between the best one's neighbours; returns the best ``(lower, g0, g1, g2)`` so far (stopping at
-    ``target``, or at a body whose minimiser is below it, which it returns)."""
+    ``target``, or at a grid body whose minimiser is below it, which it returns)."""
     step = 2.0 * np.pi / TWISTS
     top = -np.inf
     top_twist = 0.0
