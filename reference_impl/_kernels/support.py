@@ -388,7 +388,7 @@ def _search(c, r, R, L, S, k, scale, ubest, start):
     # the branch and bound finds a lower value.
     stationary = False
     if best == from_start and best < np.inf:
-        stationary, best = _certified_stationary(c, r, L, S, k, atol, best, ubest)
+        stationary, best = _certified_stationary(c, r, L, S, k, atol, best, ubest, VALUE_TIE * scale)
     if not stationary:
         best = _polish(c, r, L, 2, S, k, best, ubest)
     # The starts are heuristics when the bodies penetrate: certify the global minimum, then polish
@@ -411,14 +411,17 @@ def _search(c, r, R, L, S, k, scale, ubest, start):
             break
     if stationary:
         return best
-    return _settle(c, r, L, 2, S, k, best, ubest, 8e-16 * scale)
+    return _settle(c, r, L, 2, S, k, best, ubest, VALUE_TIE * scale)
 
 
 @njit(cache=True)
-def _certified_stationary(c, r, L, S, k, tol, best, ubest):
+def _certified_stationary(c, r, L, S, k, tol, best, ubest, tie):
     """Whether the exact walk (:func:`two_ellipsoid.stationary_point`) from ``ubest`` ends at a point of
-    ``H`` no higher than ``best`` whose witness residual is within ``tol``; then ``ubest`` moves there, a
-    stationary point as good as the certified paths return. Returns ``(whether, best)``."""
+    ``H`` no higher than ``best + tie`` whose witness residual is within ``tol``; then ``ubest`` moves
+    there, a stationary point as good as the certified paths return. Returns ``(whether, H there)``.
+
+    ``tie`` is the rounding of ``H``: a walk that starts at a stationary point moves it by ulps, and its
+    value may come out an ulp or two higher (the polishes would then run for nothing)."""
     work = np.empty((12, 3))
     done, u0, u1, u2, _h, witness, _xi0, _xi1 = stationary_point(c, r, L, S, k, tol, ubest[0], ubest[1], ubest[2],
                                                                  work)
@@ -427,13 +430,15 @@ def _certified_stationary(c, r, L, S, k, tol, best, ubest):
     u = np.empty(3)
     u[0], u[1], u[2] = u0, u1, u2
     h = support_value(u, c, r, L, 2, S, k)
-    if not h <= best:
+    if not h <= best + tie:
         return False, best
     for i in range(3):
         ubest[i] = u[i]
     return True, h
 
 
+#: Rounding of ``H`` relative to the size of the pair: values closer than this tie.
+VALUE_TIE = 8e-16
 #: Caps the exhaustive search proves at most (one per basin it finds), and the drop of the best value
 #: (relative to the size of the pair) that counts as a new basin.
 MAX_CAPS = 4
