@@ -14,11 +14,15 @@ body; everything else falls back to the exhaustive search. Checked here:
   overlapping pairs) and the seeded sets, and which path answers each category (``fallback_counts``);
 - an ellipsoid with three equal semi-axes is answered as the ball (or capsule) it is;
 - the S-lemma test of the folded inner body against that body's exact minimum and a dense sample;
+- the saddle test of the inner bodies against second differences of each body, and no flagged body
+  certifying;
 - the schedule of inner bodies at a shallower basin's stationary point: no certificate, and a lower
   direction to restart from.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import pytest
@@ -401,7 +405,7 @@ def test_ball_in_folded_body_agrees_with_the_bodys_exact_minimum(kinds):
     for c, r, L, S, k, u, xi0, xi1, twist, scale in _folded_body_cases(kinds, rng):
         tol = CERTIFICATE_TOL * scale
         exact, _g0, _g1, _g2 = te.inner_bound(c, r, L, S, k, *u, twist, False, -1, xi0, xi1, 0.0, 0.0, 0.0,
-                                              -np.inf, work)
+                                              -np.inf, np.bool_(False), work)
         cx, cy, cz = te._inner_body(c, L, S, k, *u, twist, False, -1, xi0, xi1, 0.0, 0.0, 0.0, work)
         LG = work[0:3].copy()
         sampled = (sphere @ np.array([cx, cy, cz]) + r + np.linalg.norm(sphere @ LG, axis=1)).min()
@@ -416,6 +420,71 @@ def test_ball_in_folded_body_agrees_with_the_bodys_exact_minimum(kinds):
     assert not failures, "\n".join(failures[:10])
     assert touching >= 40, f"only {touching} bodies touch M at u: too few to test"
     assert missed == 0, f"{missed} of {touching} touching bodies did not prove H(u) - tol"
+
+
+def _body_support(v, centre, LG, segments):
+    """``G - r`` of an inner body (centre (3,), ``L_G`` (3, 3), exact segments (m, 3)) at the rows of ``v`` (n, 3)."""
+    return v @ centre + np.linalg.norm(v @ LG, axis=1) + np.abs(v @ segments.T).sum(axis=1)
+
+
+def _second_difference(f, u, d, step):
+    """The second difference of ``f`` along the great circle through the unit ``u`` in the unit tangent ``d``."""
+    v = np.array([np.cos(step) * u + np.sin(step) * d, np.cos(step) * u - np.sin(step) * d, u])
+    fv = f(v)
+    return (fv[0] + fv[1] - 2.0 * fv[2]) / step**2
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_saddle_flags_the_bodies_that_curve_down_and_never_certify(kinds):
+    """``_saddle`` on the schedule's inner bodies (both aligned twists, every choice of kept segments) at
+    the pairs under test, against second differences of ``G`` along great circles through ``u`` (an
+    oracle that knows no derivative; along the kink circle alone where a kept segment is on it): a
+    body that curves down by more than ``1e-3`` of the pair's size is flagged, one that curves up by
+    as much is not, and no flagged body has an exact minimum (``inner_bound``) that reaches
+    ``H(u) - tol``, so the schedule loses no certificate by skipping them here."""
+    from reference_impl._kernels import two_ellipsoid as te
+
+    rng = np.random.default_rng([19, *map(len, kinds)])
+    work = np.empty((9, 3))
+    step = 1e-4
+    flagged = certifying = 0
+    failures = []
+    for c, r, L, S, k, u, xi0, xi1, _twist, scale in _folded_body_cases(kinds, rng):
+        target = te._h(c, r, L, S, k, *u) - CERTIFICATE_TOL * scale
+        e1 = np.cross(u, rng.normal(size=3))
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(u, e1)
+        for reflect in (False, True):
+            twist = te._aligned_twist(L, *u, reflect, np.empty((3, 3)))
+            for keep in (-1, *range(k), *((te.BOTH_SEGMENTS,) if k == 2 else ())):
+                exact, _g0, _g1, _g2 = te.inner_bound(c, r, L, S, k, *u, twist, reflect, keep, xi0, xi1,
+                                                      0.0, 0.0, 0.0, -np.inf, np.bool_(False), work)
+                cx, cy, cz = te._inner_body(c, L, S, k, *u, twist, reflect, keep, xi0, xi1, 0.0, 0.0, 0.0, work)
+                LG = work[0:3].copy()
+                saddle = te._saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, *u)
+                certifying += exact >= target
+                flagged += saddle
+                if saddle and exact >= target:
+                    failures.append(f"a flagged body certifies: {exact:.17g} >= {target:.17g}")
+                kept = [j for j in range(k) if j == keep or keep == te.BOTH_SEGMENTS]
+                on = [j for j in kept if (xi0, xi1)[j] == (xi0, xi1)[j] or abs(S[j] @ u) <= 1e-6 * np.linalg.norm(S[j])]
+                near = [j for j in kept if j not in on and abs(S[j] @ u) <= 10.0 * step * np.linalg.norm(S[j])]
+                if len(on) > 1 or near:
+                    continue  # a corner (no smooth direction), or a kink the differences would cross
+
+                body = functools.partial(_body_support, centre=np.array([cx, cy, cz]), LG=LG, segments=S[kept])
+                if on:
+                    d = np.cross(u, S[on[0]])
+                    curvature = _second_difference(body, u, d / np.linalg.norm(d), step)
+                else:
+                    # the Riemannian Hessian in the basis e1, e2, and its least eigenvalue
+                    h11, h22 = _second_difference(body, u, e1, step), _second_difference(body, u, e2, step)
+                    h12 = _second_difference(body, u, (e1 + e2) / np.sqrt(2.0), step) - 0.5 * (h11 + h22)
+                    curvature = np.linalg.eigvalsh(np.array([[h11, h12], [h12, h22]]))[0]
+                if curvature < -1e-3 * scale and not saddle or curvature > 1e-3 * scale and saddle:
+                    failures.append(f"curvature {curvature / scale:.3g} x size, flagged {saddle} (k={k}, keep={keep})")
+    assert not failures, "\n".join(failures[:10])
+    assert flagged >= 20 and certifying >= 100, (flagged, certifying)
 
 
 @pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)

@@ -575,6 +575,10 @@ ONE_BODY = 1
 TWO_HALVES = 2
 #: Two stationary points closer than this (chord) are one basin's minimum (no half-sphere certificate).
 SAME_BASIN = 1e-6
+#: :func:`_saddle`: the downward curvature (relative to the body's size) past which an inner body is not
+#: solved, and the sine within which a kept segment counts as on its kink circle.
+SADDLE_MARGIN = 1e-8
+SADDLE_KINK = 1e-6
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -671,8 +675,68 @@ def _inner_body(c, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, 
     return cx, cy, cz
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, u0, u1, u2):
+    """Whether the inner body ``G`` of :func:`inner_bound` (centre ``c'``, ``L_G`` (3, 3), the segments
+    ``keep`` exact, ``xi`` as there) curves down at ``u``, along a direction in which it is smooth there,
+    by more than ``SADDLE_MARGIN`` of its size.
+
+    ``u`` is stationary for ``G`` wherever it is for ``H``, so such a ``G`` has no local minimum at ``u``
+    and dips below ``G(u) = H(u)`` beside it. Whether the dip reaches the tolerance is not proven here (it
+    needs the third derivatives); measured, such bodies fail, so :func:`_best_inner_bound` does not
+    solve them after its first body. Exactness does not rest on this test: a body it skips can only
+    send a row to the exhaustive search.
+
+    The Riemannian Hessian of the positively homogeneous ``F = G - r`` is the tangential Hessian of
+    ``|L_G^T v|`` less ``F(u)`` (the linear terms have none); with a kept segment on or near its kink
+    circle at ``u`` only the circle's own direction counts, with two there none (a corner: False)."""
+    y0 = LG[0, 0] * u0 + LG[1, 0] * u1 + LG[2, 0] * u2
+    y1 = LG[0, 1] * u0 + LG[1, 1] * u1 + LG[2, 1] * u2
+    y2 = LG[0, 2] * u0 + LG[1, 2] * u1 + LG[2, 2] * u2
+    ny = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    f = cx * u0 + cy * u1 + cz * u2 + ny
+    size = np.sqrt(cx * cx + cy * cy + cz * cz) + ny
+    for i in range(3):
+        size += np.sqrt(LG[i, 0] * LG[i, 0] + LG[i, 1] * LG[i, 1] + LG[i, 2] * LG[i, 2])
+    on = -1
+    for j in range(k):
+        if not (j == keep or keep == BOTH_SEGMENTS):
+            continue
+        sn = np.sqrt(S[j, 0] * S[j, 0] + S[j, 1] * S[j, 1] + S[j, 2] * S[j, 2])
+        su = S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2
+        f += abs(su)
+        size += sn
+        xj = xi0 if j == 0 else xi1
+        if xj == xj or abs(su) <= SADDLE_KINK * sn:
+            if on >= 0:
+                return False
+            on = j
+    if not ny > 0.0:
+        return False
+    if on >= 0:
+        # the tangent of the kink circle s . v = 0 at u, alone (its curvature is then hdd below)
+        d0, d1, d2 = _unit(u1 * S[on, 2] - u2 * S[on, 1], u2 * S[on, 0] - u0 * S[on, 2], u0 * S[on, 1] - u1 * S[on, 0])
+    else:
+        d0, d1, d2 = perpendicular_unit(u0, u1, u2)
+    f0, f1, f2 = u1 * d2 - u2 * d1, u2 * d0 - u0 * d2, u0 * d1 - u1 * d0
+    a0 = LG[0, 0] * d0 + LG[1, 0] * d1 + LG[2, 0] * d2
+    a1 = LG[0, 1] * d0 + LG[1, 1] * d1 + LG[2, 1] * d2
+    a2 = LG[0, 2] * d0 + LG[1, 2] * d1 + LG[2, 2] * d2
+    b0 = LG[0, 0] * f0 + LG[1, 0] * f1 + LG[2, 0] * f2
+    b1 = LG[0, 1] * f0 + LG[1, 1] * f1 + LG[2, 1] * f2
+    b2 = LG[0, 2] * f0 + LG[1, 2] * f1 + LG[2, 2] * f2
+    ya = (y0 * a0 + y1 * a1 + y2 * a2) / ny
+    yb = (y0 * b0 + y1 * b1 + y2 * b2) / ny
+    hdd = (a0 * a0 + a1 * a1 + a2 * a2 - ya * ya) / ny - f
+    hdf = (a0 * b0 + a1 * b1 + a2 * b2 - ya * yb) / ny
+    hff = (b0 * b0 + b1 * b1 + b2 * b2 - yb * yb) / ny - f
+    least = hdd if on >= 0 else 0.5 * (hdd + hff) - np.sqrt(0.25 * (hdd - hff) * (hdd - hff) + hdf * hdf)
+    return least < -SADDLE_MARGIN * size
+
+
 @njit(cache=True, error_model="numpy")
-def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, hz, target, work):
+def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, hz, target, skip_saddle,
+                work):
     """A lower bound of ``min H`` that is tight at the direction ``u``, and the direction of its minimum.
 
     For any orthogonal ``Q`` and unit ``b``, ``|L_0^T v| + |L_1^T v| + |s . v| >= |(L_0 + L_1 Q^T + s b^T)^T v|``
@@ -708,6 +772,8 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
     target : float
         The value the caller needs: a body whose fast solve (uncertified) ends below it is not solved
         exactly.
+    skip_saddle : bool
+        Return ``(-inf, u)`` unsolved for a body that curves down at ``u`` (:func:`_saddle`).
     work : array, shape (9, 3)
 
     Returns
@@ -723,6 +789,8 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
     V = work[3:6]
     A = work[6:9]
     cx, cy, cz = _inner_body(c, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, hz, work)
+    if skip_saddle and _saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, u0, u1, u2):
+        return -np.inf, u0, u1, u2
     for i in range(3):
         for j in range(3):
             A[i, j] = LG[i, 0] * LG[j, 0] + LG[i, 1] * LG[j, 1] + LG[i, 2] * LG[j, 2]
@@ -1104,7 +1172,7 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
             aligned_reflection = _aligned_twist(L, u0, u1, u2, True, work[0:3])
         twist = aligned_reflection if reflect else aligned_rotation
         lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, kept,
-                                     xi0, xi1, hx, hy, hz, target, work)
+                                     xi0, xi1, hx, hy, hz, target, np.bool_(m > 0), work)
         if lo > lower:
             lower, g0, g1, g2 = lo, q0, q1, q2
             if lower >= target:
@@ -1124,7 +1192,8 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
 def _twist_grid(c, r, L, S, k, u0, u1, u2, keep, xi0, xi1, target, hx, hy, hz, work, lower, g0, g1, g2):
     """The grid of :func:`_best_inner_bound`: ``TWISTS`` twists of both families, then golden-section
     steps between the best one's neighbours; returns the best ``(lower, g0, g1, g2)`` so far (stopping at
-    ``target``, or at a grid body whose minimiser is below it, which it returns)."""
+    ``target``, or at a grid body whose minimiser is below it, which it returns). Every body is solved,
+    saddles too (:func:`_saddle`): the refinement needs their values to find the best twist."""
     step = 2.0 * np.pi / TWISTS
     top = -np.inf
     top_twist = 0.0
@@ -1132,7 +1201,7 @@ def _twist_grid(c, r, L, S, k, u0, u1, u2, keep, xi0, xi1, target, hx, hy, hz, w
     for t in range(TWISTS):
         for reflect in (True, False):
             lo, q0, q1, q2 = inner_bound(c, r, L, S, k, u0, u1, u2, t * step, reflect, keep,
-                                         xi0, xi1, hx, hy, hz, target, work)
+                                         xi0, xi1, hx, hy, hz, target, np.bool_(False), work)
             if lo > top:
                 top, top_twist, top_reflect = lo, t * step, reflect
             if lo > lower:
@@ -1146,9 +1215,9 @@ def _twist_grid(c, r, L, S, k, u0, u1, u2, keep, xi0, xi1, target, hx, hy, hz, w
     x1 = hi_t - GOLDEN * (hi_t - lo_t)
     x2 = lo_t + GOLDEN * (hi_t - lo_t)
     f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep,
-                                 xi0, xi1, hx, hy, hz, target, work)
+                                 xi0, xi1, hx, hy, hz, target, np.bool_(False), work)
     f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep,
-                                 xi0, xi1, hx, hy, hz, target, work)
+                                 xi0, xi1, hx, hy, hz, target, np.bool_(False), work)
     for _ in range(TWIST_REFINE):
         if f1 > lower:
             lower, g0, g1, g2 = f1, p0, p1, p2
@@ -1160,12 +1229,12 @@ def _twist_grid(c, r, L, S, k, u0, u1, u2, keep, xi0, xi1, target, hx, hy, hz, w
             hi_t, x2, f2, r0, r1, r2 = x2, x1, f1, p0, p1, p2
             x1 = hi_t - GOLDEN * (hi_t - lo_t)
             f1, p0, p1, p2 = inner_bound(c, r, L, S, k, u0, u1, u2, x1, top_reflect, keep,
-                                         xi0, xi1, hx, hy, hz, target, work)
+                                         xi0, xi1, hx, hy, hz, target, np.bool_(False), work)
         else:
             lo_t, x1, f1, p0, p1, p2 = x1, x2, f2, r0, r1, r2
             x2 = lo_t + GOLDEN * (hi_t - lo_t)
             f2, r0, r1, r2 = inner_bound(c, r, L, S, k, u0, u1, u2, x2, top_reflect, keep,
-                                         xi0, xi1, hx, hy, hz, target, work)
+                                         xi0, xi1, hx, hy, hz, target, np.bool_(False), work)
     return lower, g0, g1, g2
 
 
