@@ -14,8 +14,8 @@ body; everything else falls back to the exhaustive search. Checked here:
   overlapping pairs) and the seeded sets, and which path answers each category (``fallback_counts``);
 - an ellipsoid with three equal semi-axes is answered as the ball (or capsule) it is;
 - the S-lemma test of the folded inner body against that body's exact minimum and a dense sample;
-- the saddle test of the inner bodies against second differences of each body, and no flagged body
-  certifying;
+- the saddle test of the inner bodies against second differences of each body, no flagged body
+  certifying, and no two halves certifying where the half's bodies are saddles;
 - the schedule of inner bodies at a shallower basin's stationary point: no certificate, and a lower
   direction to restart from.
 """
@@ -461,7 +461,7 @@ def test_saddle_flags_the_bodies_that_curve_down_and_never_certify(kinds):
                                                       0.0, 0.0, 0.0, -np.inf, np.bool_(False), work)
                 cx, cy, cz = te._inner_body(c, L, S, k, *u, twist, reflect, keep, xi0, xi1, 0.0, 0.0, 0.0, work)
                 LG = work[0:3].copy()
-                saddle = te._saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, *u)
+                saddle = te._saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, 0.0, 0.0, 0.0, *u)
                 certifying += exact >= target
                 flagged += saddle
                 if saddle and exact >= target:
@@ -485,6 +485,47 @@ def test_saddle_flags_the_bodies_that_curve_down_and_never_certify(kinds):
                     failures.append(f"curvature {curvature / scale:.3g} x size, flagged {saddle} (k={k}, keep={keep})")
     assert not failures, "\n".join(failures[:10])
     assert flagged >= 20 and certifying >= 100, (flagged, certifying)
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS[1:], ids=KIND_IDS[1:])
+def test_two_halves_fail_where_the_half_bodies_curve_down(kinds):
+    """Where ``_half_bodies_curve_down`` holds at a stationary point ``u`` whose schedule fails, the
+    penetrating path of a pair with segments skips the second walk and the two halves: on the pairs
+    under test and random body-sized pairs, the two halves (with the second basin the walk from the
+    failed body's minimiser finds) never certify there. (Without segments the halves also try the
+    twist grid, which can hold where the aligned bodies do not: concentric pairs; they are not skipped.)"""
+    from reference_impl._kernels import two_ellipsoid as te
+
+    rng = np.random.default_rng([23, *map(len, kinds)])
+    A, B = body_sized_batch(kinds[0], 30_000, rng), body_sized_batch(kinds[1], 30_000, rng)
+    families = {**_pairs_under_test(kinds, rng), "random body-sized": (A, B)}
+    work = np.empty((12, 3))
+    skipped = 0
+    for A, B in families.values():
+        pA = [np.ascontiguousarray(x) for x in pack(A)]
+        pB = [np.ascontiguousarray(x) for x in pack(B)]
+        for i in range(len(A)):
+            c, L, S = np.empty(3), np.empty((2, 3, 3)), np.zeros((2, 3))
+            r, k, scale = te.pair_problem(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5],
+                                          i, c, L, S)
+            tol = CERTIFICATE_TOL * scale
+            _best, s0, s1, s2 = te._best_start(c, r, L, S, k)
+            done, u0, u1, u2, h, witness, xi0, xi1 = te.stationary_point(c, r, L, S, k, tol, s0, s1, s2, work)
+            if not (done and witness <= tol and h > 0.0):
+                continue
+            if not te._half_bodies_curve_down(c, L, S, k, u0, u1, u2, xi0, xi1, np.empty((9, 3))):
+                continue
+            lower, g0, g1, g2 = te._best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, h - tol, 0.0, 0.0, 0.0,
+                                                     np.empty((9, 3)), np.bool_(False))
+            if lower >= h - tol or te._h(c, r, L, S, k, g0, g1, g2) < h - tol:
+                continue
+            done, v0, v1, v2, hv, _w, yi0, yi1 = te.stationary_point(c, r, L, S, k, tol, g0, g1, g2, work)
+            if not done or hv < h - tol:
+                continue
+            skipped += 1
+            assert not te._two_halves(c, r, L, S, k, u0, u1, u2, xi0, xi1, v0, v1, v2, yi0, yi1, h - tol,
+                                      np.empty((9, 3)))
+    assert skipped >= 4, f"only {skipped} rows skip the two halves: too few to test"
 
 
 @pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)

@@ -676,10 +676,10 @@ def _inner_body(c, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, 
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, u0, u1, u2):
+def _saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, hx, hy, hz, u0, u1, u2):
     """Whether the inner body ``G`` of :func:`inner_bound` (centre ``c'``, ``L_G`` (3, 3), the segments
-    ``keep`` exact, ``xi`` as there) curves down at ``u``, along a direction in which it is smooth there,
-    by more than ``SADDLE_MARGIN`` of its size.
+    ``keep`` exact, ``xi`` and the half-space ``h`` as there) curves down at ``u``, along a direction in which
+    it is smooth there, by more than ``SADDLE_MARGIN`` of its size.
 
     ``u`` is stationary for ``G`` wherever it is for ``H``, so such a ``G`` has no local minimum at ``u``
     and dips below ``G(u) = H(u)`` beside it. Whether the dip reaches the tolerance is not proven here (it
@@ -688,13 +688,14 @@ def _saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, u0, u1, u2):
     send a row to the exhaustive search.
 
     The Riemannian Hessian of the positively homogeneous ``F = G - r`` is the tangential Hessian of
-    ``|L_G^T v|`` less ``F(u)`` (the linear terms have none); with a kept segment on or near its kink
-    circle at ``u`` only the circle's own direction counts, with two there none (a corner: False)."""
+    ``|L_G^T v|`` less ``F(u)`` (the linear terms have none, and the half-space term ``|h . v| - h . v`` is
+    zero near ``u``); with a kept segment on or near its kink circle at ``u`` only the circle's own direction
+    counts, with two there none (a corner: False)."""
     y0 = LG[0, 0] * u0 + LG[1, 0] * u1 + LG[2, 0] * u2
     y1 = LG[0, 1] * u0 + LG[1, 1] * u1 + LG[2, 1] * u2
     y2 = LG[0, 2] * u0 + LG[1, 2] * u1 + LG[2, 2] * u2
     ny = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
-    f = cx * u0 + cy * u1 + cz * u2 + ny
+    f = cx * u0 + cy * u1 + cz * u2 + ny + abs(hx * u0 + hy * u1 + hz * u2)
     size = np.sqrt(cx * cx + cy * cy + cz * cz) + ny
     for i in range(3):
         size += np.sqrt(LG[i, 0] * LG[i, 0] + LG[i, 1] * LG[i, 1] + LG[i, 2] * LG[i, 2])
@@ -789,7 +790,7 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
     V = work[3:6]
     A = work[6:9]
     cx, cy, cz = _inner_body(c, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, hz, work)
-    if skip_saddle and _saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, u0, u1, u2):
+    if skip_saddle and _saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, hx, hy, hz, u0, u1, u2):
         return -np.inf, u0, u1, u2
     for i in range(3):
         for j in range(3):
@@ -1026,17 +1027,19 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
         if _h(c, r, L, S, k, s0, s1, s2) < h - tol:
             continue
         # H is not lower where the inner body is too thin: often a second basin of H is there, and
-        # each basin's inner body holds on its own half of the sphere
-        t0, t1 = work[2, 0], work[2, 1]  # u's multipliers, which the witness points read
-        done, v0, v1, v2, hv, _witness, yi0, yi1 = stationary_point(c, r, L, S, k, tol, s0, s1, s2, work)
-        if done and hv < h - tol:
-            s0, s1, s2 = v0, v1, v2
-            continue
-        certified = done and _two_halves(c, r, L, S, k, u0, u1, u2, xi0, xi1, v0, v1, v2, yi0, yi1, h - tol,
-                                         work[3:12])
-        work[2, 0], work[2, 1] = t0, t1
-        if certified:
-            return TWO_HALVES, h
+        # each basin's inner body holds on its own half of the sphere (not where u's half's bodies are
+        # saddles at u; without segments the halves also try the twist grid, which may still hold)
+        if k == 0 or not _half_bodies_curve_down(c, L, S, k, u0, u1, u2, xi0, xi1, work[3:12]):
+            t0, t1 = work[2, 0], work[2, 1]  # u's multipliers, which the witness points read
+            done, v0, v1, v2, hv, _witness, yi0, yi1 = stationary_point(c, r, L, S, k, tol, s0, s1, s2, work)
+            if done and hv < h - tol:
+                s0, s1, s2 = v0, v1, v2
+                continue
+            certified = done and _two_halves(c, r, L, S, k, u0, u1, u2, xi0, xi1, v0, v1, v2, yi0, yi1,
+                                             h - tol, work[3:12])
+            work[2, 0], work[2, 1] = t0, t1
+            if certified:
+                return TWO_HALVES, h
         if k > 0:
             return REFUSED, h
         # a pair without segments: the twist grid at u last (it seldom certifies, and where H has a second
@@ -1127,6 +1130,35 @@ def _aligned_twist(L, u0, u1, u2, reflect, Q):
     return -np.arctan2(C01 - C10, C00 + C11)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _nearest_kink(S, k, u0, u1, u2):
+    """The segment whose kink circle is nearest ``u`` (in sine), the one the schedule keeps exact first;
+    ``-1`` without segments."""
+    if k < 2:
+        return k - 1
+    n0 = np.sqrt(S[0, 0] * S[0, 0] + S[0, 1] * S[0, 1] + S[0, 2] * S[0, 2])
+    n1 = np.sqrt(S[1, 0] * S[1, 0] + S[1, 1] * S[1, 1] + S[1, 2] * S[1, 2])
+    f0 = abs(S[0, 0] * u0 + S[0, 1] * u1 + S[0, 2] * u2) / n0
+    f1 = abs(S[1, 0] * u0 + S[1, 1] * u1 + S[1, 2] * u2) / n1
+    return 1 if f1 < f0 else 0
+
+
+@njit(cache=True, error_model="numpy")
+def _half_bodies_curve_down(c, L, S, k, u0, u1, u2, xi0, xi1, work):
+    """Whether both inner bodies that :func:`_two_halves` tries on the half of ``u`` (the aligned rotation
+    and reflection, the segment nearest its kink circle kept) are saddles at ``u`` (:func:`_saddle`; the
+    half-space term is zero near ``u``, so it does not change that). Then that half fails, as measured
+    for every such body, and for a pair with segments (whose halves try no twist grid) the second walk
+    and both halves are not worth their cost."""
+    keep = _nearest_kink(S, k, u0, u1, u2)
+    for reflect in (False, True):
+        twist = _aligned_twist(L, u0, u1, u2, reflect, work[0:3])
+        cx, cy, cz = _inner_body(c, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, 0.0, 0.0, 0.0, work)
+        if not _saddle(cx, cy, cz, work[0:3], S, k, keep, xi0, xi1, 0.0, 0.0, 0.0, u0, u1, u2):
+            return False
+    return True
+
+
 @njit(cache=True, error_model="numpy")
 def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work, grid):
     """The largest :func:`inner_bound` over the schedule, stopping as soon as one reaches ``target``: the
@@ -1143,16 +1175,7 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
     lower = -np.inf
     g0, g1, g2 = u0, u1, u2
     half = hx != 0.0 or hy != 0.0 or hz != 0.0
-    first = -1
-    if k >= 1:
-        first = 0
-    if k == 2:
-        n0 = np.sqrt(S[0, 0] * S[0, 0] + S[0, 1] * S[0, 1] + S[0, 2] * S[0, 2])
-        n1 = np.sqrt(S[1, 0] * S[1, 0] + S[1, 1] * S[1, 1] + S[1, 2] * S[1, 2])
-        f0 = abs(S[0, 0] * u0 + S[0, 1] * u1 + S[0, 2] * u2) / n0
-        f1 = abs(S[1, 0] * u0 + S[1, 1] * u1 + S[1, 2] * u2) / n1
-        if f1 < f0:
-            first = 1
+    first = _nearest_kink(S, k, u0, u1, u2)
     # the twists closest to M to second order (rotation, reflection) do not depend on the kept segment;
     # the reflection's only once the rotation's bounds have failed (they seldom do). With two segments
     # (and no half-space) each is tried with the segment nearest its kink circle kept, then the other,
