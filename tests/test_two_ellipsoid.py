@@ -13,6 +13,7 @@ body; everything else falls back to the exhaustive search. Checked here:
 - the penetrating path agrees with the exhaustive search on the same families (plus barely
   overlapping pairs) and the seeded sets, and which path answers each category (``fallback_counts``);
 - an ellipsoid with three equal semi-axes is answered as the ball (or capsule) it is;
+- the exact walk ends at a stationary point on every penetrating row of random pairs;
 - the S-lemma test of the folded inner body against that body's exact minimum and a dense sample;
 - the saddle test of the inner bodies against second differences of each body, no flagged body
   certifying, and no two halves certifying where the half's bodies are saddles;
@@ -384,6 +385,37 @@ def _folded_body_cases(kinds, rng):
             twist = te._aligned_twist(L, *u, False, np.empty((3, 3)))
             cases.append((c, r, L, S, k, u, xi0, xi1, twist, scale))
     return cases
+
+
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_exact_walk_reaches_a_stationary_point_on_random_pairs(kinds):
+    """From the best cheap start, the exact walk (``stationary_point``) ends at a stationary point, with
+    its witness within the tolerance, on every penetrating row of 20 000 random body-sized pairs,
+    flat valleys included (where ``H`` curves down, the flipped model's steps are grown while ``H``
+    falls; without that the walk ran out of steps on such rows)."""
+    from reference_impl._kernels import two_ellipsoid as te
+
+    rng = np.random.default_rng([29, *map(len, kinds)])
+    A, B = body_sized_batch(kinds[0], 20_000, rng), body_sized_batch(kinds[1], 20_000, rng)
+    pA = [np.ascontiguousarray(x) for x in pack(A)]
+    pB = [np.ascontiguousarray(x) for x in pack(B)]
+    work = np.empty((12, 3))
+    penetrating = 0
+    failed = []
+    for i in range(len(A)):
+        c, L, S = np.empty(3), np.empty((2, 3, 3)), np.zeros((2, 3))
+        r, k, scale = te.pair_problem(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], i,
+                                      c, L, S)
+        best, s0, s1, s2 = te._best_start(c, r, L, S, k)
+        if not best > 0.0:
+            continue  # a start proves the pair apart (or touching)
+        penetrating += 1
+        tol = CERTIFICATE_TOL * scale
+        done, _u0, _u1, _u2, h, witness, _xi0, _xi1 = te.stationary_point(c, r, L, S, k, tol, s0, s1, s2, work)
+        if not (done and witness <= tol and h <= best):
+            failed.append(i)
+    assert penetrating >= 500, penetrating
+    assert not failed, f"{len(failed)} of {penetrating} walks did not end: rows {failed[:10]}"
 
 
 @pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)

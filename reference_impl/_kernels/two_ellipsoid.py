@@ -36,6 +36,8 @@ MAX_WARM = 24
 STEP_TOL = tol.newton_step
 #: Largest step (rad) taken at once; Newton far from the minimum is only trusted this far.
 MAX_STEP = 0.5
+#: Doublings of a step of the flipped model (where ``H`` curves down) while ``H`` keeps falling.
+MAX_GROW = 4
 #: Two kink circles closer than this sine meet too obliquely for the walk (their intersection is
 #: refused).
 PARALLEL_SINE = tol.oblique_circles
@@ -276,6 +278,7 @@ def _walk(c, r, L, S, k, tol, u0, u1, u2, exact_hessian, work):
                 gd += ya
                 hdd += q
                 qsum += q
+            flipped = not (exact_hessian and hdd > 0.0)
             if exact_hessian and not hdd > 0.0:
                 hdd = abs(val) + qsum
             if not hdd > 0.0:
@@ -299,6 +302,7 @@ def _walk(c, r, L, S, k, tol, u0, u1, u2, exact_hessian, work):
                 hdf += qdf
                 hff += qff
             det = hdd * hff - hdf * hdf
+            flipped = not (exact_hessian and hdd > 0.0 and det > 0.0)
             if exact_hessian and not (hdd > 0.0 and det > 0.0):
                 hdd += abs(val) - shift
                 hff += abs(val) - shift
@@ -357,6 +361,7 @@ def _walk(c, r, L, S, k, tol, u0, u1, u2, exact_hessian, work):
             continue
         # Backtracking on the stratum's value (a full step may tie within rounding near the minimum).
         accepted = False
+        halvings = 0
         for _ls in range(30):
             v0, v1, v2 = _unit(u0 + x0, u1 + x1, u2 + x2)
             if nact == 1:
@@ -370,8 +375,32 @@ def _walk(c, r, L, S, k, tol, u0, u1, u2, exact_hessian, work):
                 break
             x0, x1, x2 = 0.5 * x0, 0.5 * x1, 0.5 * x2
             step *= 0.5
+            halvings += 1
         if not accepted:
             return False, u0, u1, u2, ke, sgm
+        if flipped and exact_hessian and halvings == 0:
+            # where H curves down the flipped model's step is too short (a walk along a flat valley
+            # would take dozens of them): doubled while H keeps falling, within the stratum
+            for _grow in range(MAX_GROW):
+                if 2.0 * step > MAX_STEP:
+                    break
+                y0, y1, y2 = _unit(u0 + 2.0 * x0, u1 + 2.0 * x1, u2 + 2.0 * x2)
+                if nact == 1:
+                    j = 0 if act0 else 1
+                    sn2 = Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2]
+                    sv = (Se[j, 0] * y0 + Se[j, 1] * y1 + Se[j, 2] * y2) / sn2
+                    y0, y1, y2 = _unit(y0 - sv * Se[j, 0], y1 - sv * Se[j, 1], y2 - sv * Se[j, 2])
+                inside = True
+                for j in range(ke):
+                    if not ((j == 0 and act0) or (j == 1 and act1)):
+                        sgj = sg0 if j == 0 else sg1
+                        inside = inside and sgj * (Se[j, 0] * y0 + Se[j, 1] * y1 + Se[j, 2] * y2) > 0.0
+                ny = _stratum_value(L, wx, wy, wz, y0, y1, y2)
+                if not (inside and ny < nv):
+                    break
+                v0, v1, v2, nv = y0, y1, y2, ny
+                x0, x1, x2 = 2.0 * x0, 2.0 * x1, 2.0 * x2
+                step *= 2.0
         u0, u1, u2 = v0, v1, v2
         if newton_step >= STEP_TOL:
             continue
