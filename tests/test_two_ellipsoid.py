@@ -522,9 +522,9 @@ def test_saddle_flags_the_bodies_that_curve_down_and_never_certify(kinds):
 @pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS[1:], ids=KIND_IDS[1:])
 def test_two_halves_fail_where_the_half_bodies_curve_down(kinds):
     """Where ``_half_bodies_curve_down`` holds at a stationary point ``u`` whose schedule fails, the
-    penetrating path of a pair with segments skips the second walk and the two halves: on the pairs
-    under test and random body-sized pairs, the two halves (with the second basin the walk from the
-    failed body's minimiser finds) never certify there. (Without segments the halves also try the
+    penetrating path of a pair with segments skips the two halves (not the second walk, which may find
+    a lower basin): on the pairs under test and random body-sized pairs, the two halves (with the second
+    basin the walk from the failed body's minimiser finds) never certify there. (Without segments the halves also try the
     twist grid, which can hold where the aligned bodies do not: concentric pairs; they are not skipped.)"""
     from reference_impl._kernels import two_ellipsoid as te
 

@@ -598,10 +598,12 @@ GOLDEN = 0.6180339887498949
 MAX_DEEP_TRIES = 3
 #: ``keep`` of :func:`inner_bound` for both segments kept exact.
 BOTH_SEGMENTS = 2
-#: Which certificate :func:`penetrating_solve` found.
+#: Which certificate :func:`penetrating_solve` found (``REFUSED_STATIONARY``: none, at a stationary point of
+#: ``H`` whose witness is within the tolerance, where the inner bodies failed).
 REFUSED = 0
 ONE_BODY = 1
 TWO_HALVES = 2
+REFUSED_STATIONARY = 3
 #: Two stationary points closer than this (chord) are one basin's minimum (no half-sphere certificate).
 SAME_BASIN = 1e-6
 #: :func:`_saddle`: the downward curvature (relative to the body's size) past which an inner body is not
@@ -1028,7 +1030,9 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
     Returns
     -------
     certificate : int
-        ``ONE_BODY`` or ``TWO_HALVES`` (which certificate holds), ``REFUSED`` when neither does.
+        ``ONE_BODY`` or ``TWO_HALVES`` (which certificate holds), ``REFUSED_STATIONARY`` when neither does
+        at the stationary point ``u_out`` (value ``h``), ``REFUSED`` when the walk gave up or its witness
+        was off.
     h : float
         ``min H`` (``-distance``) when certified, else the value at ``u_out``.
 
@@ -1052,25 +1056,25 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
             return ONE_BODY, h
         moved, s0, s1, s2 = _direction(g0, g1, g2)
         if not moved:
-            return REFUSED, h
+            return REFUSED_STATIONARY, h
         if _h(c, r, L, S, k, s0, s1, s2) < h - tol:
             continue
         # H is not lower where the inner body is too thin: often a second basin of H is there, and
         # each basin's inner body holds on its own half of the sphere (not where u's half's bodies are
         # saddles at u; without segments the halves also try the twist grid, which may still hold)
-        if k == 0 or not _half_bodies_curve_down(c, L, S, k, u0, u1, u2, xi0, xi1, work[3:12]):
-            t0, t1 = work[2, 0], work[2, 1]  # u's multipliers, which the witness points read
-            done, v0, v1, v2, hv, _witness, yi0, yi1 = stationary_point(c, r, L, S, k, tol, s0, s1, s2, work)
-            if done and hv < h - tol:
-                s0, s1, s2 = v0, v1, v2
-                continue
-            certified = done and _two_halves(c, r, L, S, k, u0, u1, u2, xi0, xi1, v0, v1, v2, yi0, yi1,
-                                             h - tol, work[3:12])
-            work[2, 0], work[2, 1] = t0, t1
-            if certified:
-                return TWO_HALVES, h
+        t0, t1 = work[2, 0], work[2, 1]  # u's multipliers, which the witness points read
+        done, v0, v1, v2, hv, _witness, yi0, yi1 = stationary_point(c, r, L, S, k, tol, s0, s1, s2, work)
+        if done and hv < h - tol:
+            s0, s1, s2 = v0, v1, v2
+            continue
+        halves = done and (k == 0 or not _half_bodies_curve_down(c, L, S, k, u0, u1, u2, xi0, xi1, work[3:12]))
+        certified = halves and _two_halves(c, r, L, S, k, u0, u1, u2, xi0, xi1, v0, v1, v2, yi0, yi1, h - tol,
+                                           work[3:12])
+        work[2, 0], work[2, 1] = t0, t1
+        if certified:
+            return TWO_HALVES, h
         if k > 0:
-            return REFUSED, h
+            return REFUSED_STATIONARY, h
         # a pair without segments: the twist grid at u last (it seldom certifies, and where H has a second
         # basin of nearly equal depth the two halves mostly do, at less cost than the grid's bodies)
         lower, g0, g1, g2 = _twist_grid(c, r, L, S, k, u0, u1, u2, -1, xi0, xi1, h - tol, 0.0, 0.0, 0.0,
@@ -1079,7 +1083,7 @@ def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
             return ONE_BODY, h
         moved, s0, s1, s2 = _direction(g0, g1, g2)
         if not (moved and _h(c, r, L, S, k, s0, s1, s2) < h - tol):
-            return REFUSED, h
+            return REFUSED_STATIONARY, h
     return REFUSED, _h(c, r, L, S, k, u_out[0], u_out[1], u_out[2])
 
 
@@ -1177,8 +1181,8 @@ def _half_bodies_curve_down(c, L, S, k, u0, u1, u2, xi0, xi1, work):
     """Whether both inner bodies that :func:`_two_halves` tries on the half of ``u`` (the aligned rotation
     and reflection, the segment nearest its kink circle kept) are saddles at ``u`` (:func:`_saddle`; the
     half-space term is zero near ``u``, so it does not change that). Then that half fails, as measured
-    for every such body, and for a pair with segments (whose halves try no twist grid) the second walk
-    and both halves are not worth their cost."""
+    for every such body, and for a pair with segments (whose halves try no twist grid) both halves are
+    not worth their cost."""
     keep = _nearest_kink(S, k, u0, u1, u2)
     for reflect in (False, True):
         twist = _aligned_twist(L, u0, u1, u2, reflect, work[0:3])
@@ -1297,7 +1301,8 @@ def certified_solve(c, r, L, S, k, tol, u_out, work):
     A start with ``H(u) <= 0`` (the centre line, an axis, a kink point) proves that the bodies do not
     penetrate (``min H <= H(u)``): the separated path first, the penetrating one for a touching pair it
     refuses. Otherwise (always when they penetrate, and for a few separated pairs) the penetrating path
-    first, from the best start, then the separated one.
+    first, from the best start, then the separated one, unless the penetrating path refused at a
+    stationary point with ``H > 0``.
 
     Parameters
     ----------
@@ -1326,9 +1331,11 @@ def certified_solve(c, r, L, S, k, tol, u_out, work):
             return 1, h
         start, s0, s1, s2 = _best_start(c, r, L, S, k)
     certificate, h = penetrating_solve(c, r, L, S, k, tol, start, s0, s1, s2, u_out, work)
-    if certificate != REFUSED:
+    if certificate == ONE_BODY or certificate == TWO_HALVES:
         return 2 if certificate == ONE_BODY else 3, h
-    if deep:
+    # a refusal at a stationary point with H > 0: the bodies penetrate unless a basin of H that no inner
+    # body pointed the walk to is below 0, so the separated path (about 8 us on such rows) is not tried
+    if deep and not (certificate == REFUSED_STATIONARY and h > 0.0):
         p0, p1, p2 = u_out[0], u_out[1], u_out[2]
         ok, hs, _gap = separated_solve(c, r, L, S, k, tol, u_out, work)
         if ok:
