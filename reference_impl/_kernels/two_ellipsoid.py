@@ -7,7 +7,8 @@ Separated pairs (:func:`separated_solve`): a convex problem, certified by the du
 and touching pairs (:func:`penetrating_solve`): the walk from the best of a few starts, certified
 by :func:`inner_bound`, the exact global minimum of an inner one-ellipsoid body that touches ``M``
 at the final direction (a schedule of such bodies, twisted about the touching direction, with one or
-both segments exact), or by two such bodies, one per half of the sphere, where ``H`` has two basins.
+both segments exact; after the first, bodies that curve down at ``u`` are not solved: :func:`_saddle`),
+or by two such bodies, one per half of the sphere, where ``H`` has two basins.
 :func:`certified_solve` picks the order of the two from the cheap starts. Both also ask the witness
 residual ``|x - H(u) u|`` to be within the tolerance. Rows that do not certify are left to the
 exhaustive search (:mod:`support`); the derivations are in ``docs/kernels.md``. All code is scalar
