@@ -360,6 +360,20 @@ def test_paths_by_category(kinds):
     assert counts["shallow"]["separated"] == counts["deep"]["separated"] == 0, counts
 
 
+def _pair_problems(A, B):
+    """``(i, c, r, L, S, k, scale)`` per row of a two-ellipsoid batch: the support-function problem of
+    ``two_ellipsoid.pair_problem``."""
+    from reference_impl._kernels import two_ellipsoid as te
+
+    pA = [np.ascontiguousarray(x) for x in pack(A)]
+    pB = [np.ascontiguousarray(x) for x in pack(B)]
+    for i in range(len(A)):
+        c, L, S = np.empty(3), np.empty((2, 3, 3)), np.zeros((2, 3))
+        r, k, scale = te.pair_problem(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], i, c,
+                                      L, S)
+        yield i, c, r, L, S, k, scale
+
+
 def _folded_body_cases(kinds, rng):
     """``(c, r, L, S, k, u, xi0, xi1, twist, scale)`` per row of the pairs under test: the problem, a
     stationary point of ``H`` where the walk reaches one (else a random direction: the body is a valid
@@ -368,12 +382,7 @@ def _folded_body_cases(kinds, rng):
 
     cases = []
     for A, B in _pairs_under_test(kinds, rng).values():
-        pA = [np.ascontiguousarray(x) for x in pack(A)]
-        pB = [np.ascontiguousarray(x) for x in pack(B)]
-        for i in range(len(A)):
-            c, L, S = np.empty(3), np.empty((2, 3, 3)), np.zeros((2, 3))
-            r, k, scale = te.pair_problem(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5],
-                                          i, c, L, S)
+        for _i, c, r, L, S, k, scale in _pair_problems(A, B):
             _best, s0, s1, s2 = te._best_start(c, r, L, S, k)
             done, u0, u1, u2, _h, _w, xi0, xi1 = te.stationary_point(c, r, L, S, k, CERTIFICATE_TOL * scale,
                                                                       s0, s1, s2, np.empty((12, 3)))
@@ -397,15 +406,10 @@ def test_exact_walk_reaches_a_stationary_point_on_random_pairs(kinds):
 
     rng = np.random.default_rng([29, *map(len, kinds)])
     A, B = body_sized_batch(kinds[0], 20_000, rng), body_sized_batch(kinds[1], 20_000, rng)
-    pA = [np.ascontiguousarray(x) for x in pack(A)]
-    pB = [np.ascontiguousarray(x) for x in pack(B)]
     work = np.empty((12, 3))
     penetrating = 0
     failed = []
-    for i in range(len(A)):
-        c, L, S = np.empty(3), np.empty((2, 3, 3)), np.zeros((2, 3))
-        r, k, scale = te.pair_problem(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5], i,
-                                      c, L, S)
+    for i, c, r, L, S, k, scale in _pair_problems(A, B):
         best, s0, s1, s2 = te._best_start(c, r, L, S, k)
         if not best > 0.0:
             continue  # a start proves the pair apart (or touching)
@@ -534,12 +538,7 @@ def test_two_halves_fail_where_the_half_bodies_curve_down(kinds):
     work = np.empty((12, 3))
     skipped = 0
     for A, B in families.values():
-        pA = [np.ascontiguousarray(x) for x in pack(A)]
-        pB = [np.ascontiguousarray(x) for x in pack(B)]
-        for i in range(len(A)):
-            c, L, S = np.empty(3), np.empty((2, 3, 3)), np.zeros((2, 3))
-            r, k, scale = te.pair_problem(pA[0], pA[1], pA[3], pA[4], pA[5], pB[0], pB[1], pB[3], pB[4], pB[5],
-                                          i, c, L, S)
+        for _i, c, r, L, S, k, scale in _pair_problems(A, B):
             tol = CERTIFICATE_TOL * scale
             _best, s0, s1, s2 = te._best_start(c, r, L, S, k)
             done, u0, u1, u2, h, witness, xi0, xi1 = te.stationary_point(c, r, L, S, k, tol, s0, s1, s2, work)
