@@ -100,6 +100,14 @@ def _unit(x0, x1, x2):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _onto_circle(Se, j, v0, v1, v2):
+    """The unit ``v`` projected onto the kink circle ``s_j . u = 0`` of the segment ``Se[j]``, normalised."""
+    sn2 = Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2]
+    sv = (Se[j, 0] * v0 + Se[j, 1] * v1 + Se[j, 2] * v2) / sn2
+    return _unit(v0 - sv * Se[j, 0], v1 - sv * Se[j, 1], v2 - sv * Se[j, 2])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _gradient_along(L, wx, wy, wz, u0, u1, u2, d0, d1, d2):
     """``d . grad`` of :func:`_stratum_value` at ``u`` (``d`` need not be unit)."""
     g = wx * d0 + wy * d1 + wz * d2
@@ -366,10 +374,7 @@ def _walk(c, r, L, S, k, tol, u0, u1, u2, exact_hessian, work):
         for _ls in range(30):
             v0, v1, v2 = _unit(u0 + x0, u1 + x1, u2 + x2)
             if nact == 1:
-                j = 0 if act0 else 1
-                sn2 = Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2]
-                sv = (Se[j, 0] * v0 + Se[j, 1] * v1 + Se[j, 2] * v2) / sn2
-                v0, v1, v2 = _unit(v0 - sv * Se[j, 0], v1 - sv * Se[j, 1], v2 - sv * Se[j, 2])
+                v0, v1, v2 = _onto_circle(Se, 0 if act0 else 1, v0, v1, v2)
             nv = _stratum_value(L, wx, wy, wz, v0, v1, v2)
             if nv <= val + 1e-3 * tol:
                 accepted = True
@@ -387,10 +392,7 @@ def _walk(c, r, L, S, k, tol, u0, u1, u2, exact_hessian, work):
                     break
                 y0, y1, y2 = _unit(u0 + 2.0 * x0, u1 + 2.0 * x1, u2 + 2.0 * x2)
                 if nact == 1:
-                    j = 0 if act0 else 1
-                    sn2 = Se[j, 0] * Se[j, 0] + Se[j, 1] * Se[j, 1] + Se[j, 2] * Se[j, 2]
-                    sv = (Se[j, 0] * y0 + Se[j, 1] * y1 + Se[j, 2] * y2) / sn2
-                    y0, y1, y2 = _unit(y0 - sv * Se[j, 0], y1 - sv * Se[j, 1], y2 - sv * Se[j, 2])
+                    y0, y1, y2 = _onto_circle(Se, 0 if act0 else 1, y0, y1, y2)
                 inside = True
                 for j in range(ke):
                     if not ((j == 0 and act0) or (j == 1 and act1)):
@@ -723,12 +725,8 @@ def _saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, hx, hy, hz, u0, u1, u2):
     ``|L_G^T v|`` less ``F(u)`` (the linear terms have none, and the half-space term ``|h . v| - h . v`` is
     zero near ``u``); with a kept segment on or near its kink circle at ``u`` only the circle's own direction
     counts, with two there none (a corner: False)."""
-    y0 = LG[0, 0] * u0 + LG[1, 0] * u1 + LG[2, 0] * u2
-    y1 = LG[0, 1] * u0 + LG[1, 1] * u1 + LG[2, 1] * u2
-    y2 = LG[0, 2] * u0 + LG[1, 2] * u1 + LG[2, 2] * u2
-    ny = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
-    f = cx * u0 + cy * u1 + cz * u2 + ny + abs(hx * u0 + hy * u1 + hz * u2)
-    size = np.sqrt(cx * cx + cy * cy + cz * cz) + ny
+    f = cx * u0 + cy * u1 + cz * u2 + abs(hx * u0 + hy * u1 + hz * u2)
+    size = np.sqrt(cx * cx + cy * cy + cz * cz)
     for i in range(3):
         size += np.sqrt(LG[i, 0] * LG[i, 0] + LG[i, 1] * LG[i, 1] + LG[i, 2] * LG[i, 2])
     on = -1
@@ -744,25 +742,18 @@ def _saddle(cx, cy, cz, LG, S, k, keep, xi0, xi1, hx, hy, hz, u0, u1, u2):
             if on >= 0:
                 return False
             on = j
-    if not ny > 0.0:
-        return False
     if on >= 0:
         # the tangent of the kink circle s . v = 0 at u, alone (its curvature is then hdd below)
         d0, d1, d2 = _unit(u1 * S[on, 2] - u2 * S[on, 1], u2 * S[on, 0] - u0 * S[on, 2], u0 * S[on, 1] - u1 * S[on, 0])
     else:
         d0, d1, d2 = perpendicular_unit(u0, u1, u2)
     f0, f1, f2 = u1 * d2 - u2 * d1, u2 * d0 - u0 * d2, u0 * d1 - u1 * d0
-    a0 = LG[0, 0] * d0 + LG[1, 0] * d1 + LG[2, 0] * d2
-    a1 = LG[0, 1] * d0 + LG[1, 1] * d1 + LG[2, 1] * d2
-    a2 = LG[0, 2] * d0 + LG[1, 2] * d1 + LG[2, 2] * d2
-    b0 = LG[0, 0] * f0 + LG[1, 0] * f1 + LG[2, 0] * f2
-    b1 = LG[0, 1] * f0 + LG[1, 1] * f1 + LG[2, 1] * f2
-    b2 = LG[0, 2] * f0 + LG[1, 2] * f1 + LG[2, 2] * f2
-    ya = (y0 * a0 + y1 * a1 + y2 * a2) / ny
-    yb = (y0 * b0 + y1 * b1 + y2 * b2) / ny
-    hdd = (a0 * a0 + a1 * a1 + a2 * a2 - ya * ya) / ny - f
-    hdf = (a0 * b0 + a1 * b1 + a2 * b2 - ya * yb) / ny
-    hff = (b0 * b0 + b1 * b1 + b2 * b2 - yb * yb) / ny - f
+    ny, _, _, qdd, qdf, qff = _ellipsoid_terms(LG.reshape((1, 3, 3)), 0, u0, u1, u2, d0, d1, d2, f0, f1, f2)
+    if not ny > 0.0:
+        return False
+    f += ny
+    size += ny
+    hdd, hdf, hff = qdd - f, qdf, qff - f
     least = hdd if on >= 0 else 0.5 * (hdd + hff) - np.sqrt(0.25 * (hdd - hff) * (hdd - hff) + hdf * hdf)
     return least < -SADDLE_MARGIN * size
 
