@@ -9,10 +9,14 @@ import numpy as np
 import pytest
 
 from reference_impl._kernels.branch_bound import (
+    VERTEX_COLUMNS,
+    VERTICES,
+    _cap_vertices,
     _cell_cap,
     _trust_region_bound,
     cell_lower_bound,
     cell_lower_bound_at,
+    segment_units,
     taylor_cell_bound,
 )
 
@@ -100,6 +104,43 @@ def test_cell_bound_linearised_anywhere_is_below_every_sample_and_reports_its_mi
         half = (u0 + x) / np.linalg.norm(u0 + x)
         tighter += cell_lower_bound_at(u0, half, rho, c, r, L, 2, S, k, scratch) > lb0 + 1e-15
     assert tighter >= 120  # mostly tighter
+
+
+def test_cap_vertices_lie_where_the_rim_meets_the_kink_circles():
+    """The bound's fixed candidates, computed without trigonometry: each rim vertex is a unit vector
+    at angle ``rho`` from the centre on a kink circle, down to tiny caps and caps that barely reach the
+    circle; each circle that crosses the cap gives its two; the circles' crossing points are there."""
+    rng = np.random.default_rng(50)
+    units = np.empty((3, 3))
+    table = np.empty((VERTICES, VERTEX_COLUMNS))
+    rims = 0
+    for trial in range(400):
+        S = rng.normal(size=(2, 3))
+        k = 1 + trial % 2
+        segment_units(S, k, units)
+        rho = float(10 ** rng.uniform(-7, np.log10(0.5)))
+        # near tangency too, down to what the unit u0 resolves (its ulps move the circle by 1e-16)
+        beta = rho * rng.choice([rng.uniform(0, 1), 1 - 10 ** rng.uniform(-6, -2)])
+        e = rng.normal(size=3)
+        e -= (e @ units[0]) * units[0]
+        e /= np.linalg.norm(e)
+        u0 = np.cos(beta) * e + np.sin(beta) * units[0]  # at angle beta from the first kink circle
+        npts, fixed, _negative = _cap_vertices(u0, np.sin(0.5 * rho), S, units, k, table)
+        assert not fixed & 1
+        x = table[:npts, :3]
+        assert np.allclose(np.linalg.norm(x, axis=1), 1.0, atol=1e-14)
+        on_circle = np.abs(x[:, None, :] @ units[:k].T[None]).reshape(npts, k) <= 1e-15
+        chord = np.linalg.norm(x - u0, axis=1)
+        on_rim = np.abs(chord - 2 * np.sin(0.5 * rho)) <= 1e-12 * rho + 1e-15  # unit vectors differ by ulps
+        rims += int((on_rim & on_circle[:, 0]).sum())
+        assert (on_rim & on_circle[:, 0]).sum() == 2, (rho, beta, chord, 2 * np.sin(0.5 * rho))
+        assert np.array_equal(table[:npts, 7] == 1.0, chord <= 2 * np.sin(0.5 * rho) * (1 + 1e-9) + 1e-15)
+        assert np.allclose(table[:npts, 3:3 + k], x @ S[:k].T, rtol=0, atol=1e-15)
+        if k == 2 and fixed == 0:
+            cross = np.cross(S[0], S[1])
+            cross /= np.linalg.norm(cross)
+            assert min(np.abs(x @ cross - 1).min(), np.abs(x @ cross + 1).min()) <= 1e-15
+    assert rims >= 800
 
 
 def _semi_axes(L):

@@ -81,7 +81,7 @@ def cell_lower_bound(u0, rho, c, r, L, ne, S, k, scratch):
     -------
     float
     """
-    return _cap_lower_bound(u0, u0, rho, np.sin(0.5 * rho), c, r, L, ne, S, k, scratch)
+    return _cap_lower_bound(u0, u0, np.sin(0.5 * rho), c, r, L, ne, S, k, scratch)
 
 
 @njit(cache=True)
@@ -89,23 +89,60 @@ def cell_lower_bound_at(u0, lin, rho, c, r, L, ne, S, k, scratch):
     """:func:`cell_lower_bound` with the ellipsoid terms linearised at the unit ``lin`` (3,) instead of
     the cap's centre: ``|L^T v| >= (L^T lin / |L^T lin|) . L^T v`` holds for every ``lin``, so the bound is
     valid wherever it is tight. ``scratch[13]`` holds the direction of its minimum on return."""
-    return _cap_lower_bound(u0, lin, rho, np.sin(0.5 * rho), c, r, L, ne, S, k, scratch)
+    return _cap_lower_bound(u0, lin, np.sin(0.5 * rho), c, r, L, ne, S, k, scratch)
 
 
 @njit(cache=True)
-def _cap_lower_bound(u0, lin, rho, half_chord, c, r, L, ne, S, k, scratch):
+def _cap_lower_bound(u0, lin, half_chord, c, r, L, ne, S, k, scratch):
     """:func:`cell_lower_bound_at` of the cap whose half chord is ``half_chord = sin(rho / 2)``: its cosine
-    and sine follow without trigonometry (``rho`` itself is read only where a kink circle crosses the
-    cap, and may be 0 when ``k == 0``). Writes the direction of the bound's minimum to ``scratch[13]``
-    (``scratch[14]`` is work space)."""
+    and sine, and the points where it meets a kink circle, follow without trigonometry. Writes the
+    direction of the bound's minimum to ``scratch[13]`` (``scratch[14]`` is work space)."""
+    segments = np.empty((3, 3))
+    segment_units(S, k, segments)
+    vertices = np.empty((VERTICES, VERTEX_COLUMNS))
+    npts, fixed, negative = _cap_vertices(u0, half_chord, S, segments, k, vertices)
     w = scratch[0]
-    v = scratch[1]
-    signs = scratch[2]
-    Sh = scratch[3:5]
-    P = scratch[5:13]  # fixed candidates: per segment its point nearest u0 and two vertices; 2 more
-    arg = scratch[13]
-    cand = scratch[14]
-    arg[0], arg[1], arg[2] = u0[0], u0[1], u0[2]
+    ellipsoid_minorant(c, L, ne, lin, w)
+    return _cap_minimum(u0, half_chord, w, r, S, segments, k, vertices, npts, fixed, negative, scratch)
+
+
+#: Rows and columns of the table of a cap's fixed candidates (:func:`_cap_vertices`): per segment the
+#: point of its kink circle nearest the cap's centre and the two where the circle meets the cap's rim,
+#: and the circles' two crossings; per row the direction ``x`` (3), ``s_j . x`` (2), ``s_j . x / |s_j|``
+#: (2), whether ``x`` lies in the cap (1 or 0), and ``w . x`` (filled by :func:`_cap_minimum`).
+VERTICES = 8
+VERTEX_COLUMNS = 9
+
+
+@njit(cache=True)
+def segment_units(S, k, out):
+    """Unit normals of the kink circles (``out[j]``, ``j < k``) and, for two segments, one of the
+    circles' crossings ``(s_0 x s_1) / |s_0 x s_1|`` in ``out[2]`` (zero where they are parallel).
+
+    Parameters
+    ----------
+    S : array, shape (2, 3)
+    k : int
+    out : array, shape (3, 3)
+    """
+    for j in range(k):
+        sn = norm3(S[j])
+        for i in range(3):
+            out[j, i] = S[j, i] / sn
+    out[2, 0], out[2, 1], out[2, 2] = 0.0, 0.0, 0.0
+    if k == 2:
+        x0 = S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]
+        x1 = S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]
+        x2 = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        xn = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+        if xn > 0.0:
+            out[2, 0], out[2, 1], out[2, 2] = x0 / xn, x1 / xn, x2 / xn
+
+
+@njit(cache=True, inline="always")
+def ellipsoid_minorant(c, L, ne, lin, w):
+    """``w = c + sum_e L_e L_e^T lin / |L_e^T lin|``: ``w . u`` minorises the centre and ellipsoid terms of
+    ``H - r`` and is tight at the unit ``lin`` (3,) (``|L^T u| >= (L^T lin / |L^T lin|) . L^T u``)."""
     for i in range(3):
         w[i] = c[i]
     for e in range(ne):
@@ -115,21 +152,26 @@ def _cap_lower_bound(u0, lin, rho, half_chord, c, r, L, ne, S, k, scratch):
         inv = 1.0 / np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
         for i in range(3):
             w[i] += (L[e, i, 0] * y0 + L[e, i, 1] * y1 + L[e, i, 2] * y2) * inv
+
+
+@njit(cache=True, inline="always")
+def _cap_vertices(u0, half_chord, S, units, k, V):
+    """The candidates of the cap's bound that do not depend on the minorant (table ``V``, layout at
+    :data:`VERTICES`). ``units``: :func:`segment_units`.
+
+    Returns ``(npts, fixed, negative)``: the rows filled; the bits of the segments whose kink circle
+    misses the cap, which have one sign on all of it (only the sign patterns that agree with those can
+    reach the minimum), and of those negative there."""
     chord = 2.0 * half_chord
     cr = 1.0 - 2.0 * half_chord * half_chord
     sr = 2.0 * half_chord * np.sqrt(1.0 - half_chord * half_chord)
     npts = 0
-    # a segment whose kink circle misses the cap has one sign on all of it: only the sign patterns
-    # that agree with those can reach the minimum (``fixed``: such segments' bits; ``negative``: the
-    # bits of those negative there)
     fixed = 0
     negative = 0
     # sin(rho (1 + slack) + 1e-15) <= sin(rho) + 2 slack sin(rho) + 1e-15 (rho <= pi sin(rho) / 2)
     miss = min(1.0, sr * (1.0 + 2.0 * CHORD_SLACK) + 1e-15)
     for j in range(k):
-        sn = norm3(S[j])
-        sh0, sh1, sh2 = S[j, 0] / sn, S[j, 1] / sn, S[j, 2] / sn
-        Sh[j, 0], Sh[j, 1], Sh[j, 2] = sh0, sh1, sh2
+        sh0, sh1, sh2 = units[j, 0], units[j, 1], units[j, 2]
         us = u0[0] * sh0 + u0[1] * sh1 + u0[2] * sh2
         if abs(us) > miss:
             fixed |= 1 << j
@@ -142,30 +184,52 @@ def _cap_lower_bound(u0, lin, rho, half_chord, c, r, L, ne, S, k, scratch):
             continue
         e0, e1, e2 = e0 / pn, e1 / pn, e2 / pn
         # the great circle's point nearest to u0 (any point of it would do where v is normal to it)
-        P[npts, 0], P[npts, 1], P[npts, 2] = e0, e1, e2
+        V[npts, 0], V[npts, 1], V[npts, 2] = e0, e1, e2
         npts += 1
-        # the cap circle meets the great circle at angle +-gamma from e (spherical Pythagoras
-        # cos(rho) = cos(beta) cos(gamma), in half angles to stay accurate for small cells)
-        beta = np.arctan2(abs(us), pn)
-        if beta > rho:
+        # the cap's rim meets the great circle at angle +-gamma from e: x = cos(gamma) e + sin(gamma) f
+        # has x . u0 = cos(gamma) pn, so cos(gamma) = cos(rho) / pn; pn - cos(rho) is summed from
+        # (1 - cos(rho)) and (1 - pn), which do not cancel, to stay accurate for small cells
+        gap = 2.0 * half_chord * half_chord - us * us / (1.0 + pn)
+        if gap < 0.0:
             continue
-        s2 = np.sin(0.5 * (rho + beta)) * np.sin(0.5 * (rho - beta)) / np.cos(beta)
-        gamma = 2.0 * np.arcsin(min(1.0, np.sqrt(max(s2, 0.0))))
+        cg = cr / pn
+        sg = np.sqrt(gap * (pn + cr)) / pn
         f0, f1, f2 = sh1 * e2 - sh2 * e1, sh2 * e0 - sh0 * e2, sh0 * e1 - sh1 * e0
-        cg, sg = np.cos(gamma), np.sin(gamma)
         for side in (-1.0, 1.0):
-            P[npts, 0], P[npts, 1], P[npts, 2] = cg * e0 + side * sg * f0, cg * e1 + side * sg * f1, cg * e2 + side * sg * f2
+            V[npts, 0], V[npts, 1], V[npts, 2] = cg * e0 + side * sg * f0, cg * e1 + side * sg * f1, cg * e2 + side * sg * f2
             npts += 1
-    if k == 2 and fixed == 0:
-        # the two great circles meet at +-(s_0 x s_1)
-        x0 = S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]
-        x1 = S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]
-        x2 = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-        xn = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-        if xn > 0.0:
-            for side in (-1.0, 1.0):
-                P[npts, 0], P[npts, 1], P[npts, 2] = side * x0 / xn, side * x1 / xn, side * x2 / xn
-                npts += 1
+    if k == 2 and fixed == 0 and (units[2, 0] != 0.0 or units[2, 1] != 0.0 or units[2, 2] != 0.0):
+        for side in (-1.0, 1.0):
+            V[npts, 0], V[npts, 1], V[npts, 2] = side * units[2, 0], side * units[2, 1], side * units[2, 2]
+            npts += 1
+    for q in range(npts):
+        x0, x1, x2 = V[q, 0], V[q, 1], V[q, 2]
+        for j in range(k):
+            V[q, 3 + j] = S[j, 0] * x0 + S[j, 1] * x1 + S[j, 2] * x2
+            V[q, 5 + j] = units[j, 0] * x0 + units[j, 1] * x1 + units[j, 2] * x2
+        V[q, 7] = 1.0 if _in_cap(u0, chord, x0, x1, x2) else 0.0
+    return npts, fixed, negative
+
+
+@njit(cache=True, inline="always")
+def _cap_minimum(u0, half_chord, w, r, S, units, k, V, npts, fixed, negative, scratch):
+    """``r + min`` over the cap of the minorant ``w . x + sum_j |s_j . x|``, from the candidates of
+    :func:`_cap_vertices`; its direction goes to ``scratch[13]`` (``scratch[1:3]`` and ``[14]`` are
+    work space).
+
+    For each sign pattern ``sigma`` of the segments, ``min v_sigma . u`` over the cap cut by the
+    half-spaces ``sigma_j s_j . u >= 0`` is attained at the unconstrained minimiser, on the cap's rim, on
+    a great circle ``s_j . u = 0`` or at a vertex."""
+    v = scratch[1]
+    signs = scratch[2]
+    arg = scratch[13]
+    cand = scratch[14]
+    arg[0], arg[1], arg[2] = u0[0], u0[1], u0[2]
+    chord = 2.0 * half_chord
+    cr = 1.0 - 2.0 * half_chord * half_chord
+    sr = 2.0 * half_chord * np.sqrt(1.0 - half_chord * half_chord)
+    for q in range(npts):
+        V[q, 8] = w[0] * V[q, 0] + w[1] * V[q, 1] + w[2] * V[q, 2]
     lb = np.inf
     for mask in range(1 << k):
         if mask & fixed != negative:
@@ -182,7 +246,7 @@ def _cap_lower_bound(u0, lin, rho, half_chord, c, r, L, ne, S, k, scratch):
             continue
         # 1. the unconstrained minimiser
         x0, x1, x2 = -v[0] / nv, -v[1] / nv, -v[2] / nv
-        if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(Sh, k, signs, x0, x1, x2):
+        if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(units, k, signs, x0, x1, x2):
             if -nv < lb:
                 lb = -nv
                 arg[0], arg[1], arg[2] = x0, x1, x2
@@ -199,31 +263,36 @@ def _cap_lower_bound(u0, lin, rho, half_chord, c, r, L, ne, S, k, scratch):
             t0, t1, t2 = t0 - tu * u0[0], t1 - tu * u0[1], t2 - tu * u0[2]
             tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
         x0, x1, x2 = cr * u0[0] + sr * t0 / tn, cr * u0[1] + sr * t1 / tn, cr * u0[2] + sr * t2 / tn
-        if _in_halfspaces(Sh, k, signs, x0, x1, x2):
+        if _in_halfspaces(units, k, signs, x0, x1, x2):
             mv = v[0] * x0 + v[1] * x1 + v[2] * x2
             if mv < m:
                 m = mv
                 cand[0], cand[1], cand[2] = x0, x1, x2
         # 3. the minimiser on each great circle s_j . u = 0
         for j in range(k):
-            vs = v[0] * Sh[j, 0] + v[1] * Sh[j, 1] + v[2] * Sh[j, 2]
-            t0, t1, t2 = v[0] - vs * Sh[j, 0], v[1] - vs * Sh[j, 1], v[2] - vs * Sh[j, 2]
+            vs = v[0] * units[j, 0] + v[1] * units[j, 1] + v[2] * units[j, 2]
+            t0, t1, t2 = v[0] - vs * units[j, 0], v[1] - vs * units[j, 1], v[2] - vs * units[j, 2]
             tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
             if tn > 0.0:
                 x0, x1, x2 = -t0 / tn, -t1 / tn, -t2 / tn
-                if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(Sh, k, signs, x0, x1, x2):
+                if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(units, k, signs, x0, x1, x2):
                     mv = v[0] * x0 + v[1] * x1 + v[2] * x2
                     if mv < m:
                         m = mv
                         cand[0], cand[1], cand[2] = x0, x1, x2
-        # 4. the vertices
+        # 4. the vertices (their products with w and the segments are in the table)
         for q in range(npts):
-            x0, x1, x2 = P[q, 0], P[q, 1], P[q, 2]
-            if _in_cap(u0, chord, x0, x1, x2) and _in_halfspaces(Sh, k, signs, x0, x1, x2):
-                mv = v[0] * x0 + v[1] * x1 + v[2] * x2
-                if mv < m:
-                    m = mv
-                    cand[0], cand[1], cand[2] = x0, x1, x2
+            if V[q, 7] == 0.0:
+                continue
+            mv = V[q, 8]
+            feasible = True
+            for j in range(k):
+                if signs[j] * V[q, 5 + j] < -PLANE_SLACK:
+                    feasible = False
+                mv += signs[j] * V[q, 3 + j]
+            if feasible and mv < m:
+                m = mv
+                cand[0], cand[1], cand[2] = V[q, 0], V[q, 1], V[q, 2]
         if m < lb:
             lb = m
             arg[0], arg[1], arg[2] = cand[0], cand[1], cand[2]
@@ -478,6 +547,9 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
     cells = np.empty((HEAP_CAPACITY, 4))  # face, s0, t0, size
     n = np.intp(0)  # not a literal 0: numba would compile the callees once more, for Literal[int](0)
     scratch = np.empty((18, 3))
+    units = np.empty((3, 3))
+    segment_units(S, k, units)
+    vertices = np.empty((VERTICES, VERTEX_COLUMNS))
     # each ellipsoid's largest and least semi-axis (the second-order bound's third derivatives)
     axes = np.empty((2, ne))
     for e in range(ne):
@@ -493,7 +565,8 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
         for a in range(START_CELLS):
             for b in range(START_CELLS):
                 lb, best = _examine(face, -1.0 + a * step, -1.0 + b * step, step, c, r, L, ne, S, k, best,
-                                    ubest, tol, scratch, cap_centres, caps, cap_half, axes)
+                                    ubest, tol, scratch, units, vertices, cap_centres, caps, cap_half,
+                                    axes)
                 examined += 1
                 if best < stop_below:
                     return best, STOPPED, examined
@@ -515,7 +588,8 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
         for cs in (0.0, 1.0):
             for ct in (0.0, 1.0):
                 clb, best = _examine(face, s0 + cs * half, t0 + ct * half, half, c, r, L, ne, S, k, best,
-                                     ubest, tol, scratch, cap_centres, caps, cap_half, axes)
+                                     ubest, tol, scratch, units, vertices, cap_centres, caps, cap_half,
+                                     axes)
                 examined += 1
                 if best < stop_below:
                     return best, STOPPED, examined
@@ -525,9 +599,11 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
 
 
 @njit(cache=True)
-def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, cap_centres, caps, cap_half, axes):
+def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, units, vertices, cap_centres, caps,
+             cap_half, axes):
     """Bound a cell and, unless the bound discards it, probe it (its centre and the nearest points of
-    the kink circles through it). ``cap_half`` (m, 2): the sine and cosine of half of each cap's radius;
+    the kink circles through it). ``units``: :func:`segment_units`; ``vertices``: work space of
+    :func:`_cap_vertices`; ``cap_half`` (m, 2): the sine and cosine of half of each cap's radius;
     ``axes`` (2, ne): each ellipsoid's largest and least semi-axis. The first-order bound first, then
     the same bound linearised halfway to its own minimum, and the second-order one (about as costly
     again) only where neither discards the cell.
@@ -548,8 +624,10 @@ def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, c
         d2 = centre[2] - cap_centres[q, 2]
         if lim > 0.0 and 0.25 * (d0 * d0 + d1 * d1 + d2 * d2) <= lim * lim:
             return np.inf, best
-    rho = 2.0 * np.arcsin(half_chord) if k > 0 else 0.0
-    lb = _cap_lower_bound(centre, centre, rho, half_chord, c, r, L, ne, S, k, scratch)
+    npts, fixed, negative = _cap_vertices(centre, half_chord, S, units, k, vertices)
+    w = scratch[0]
+    ellipsoid_minorant(c, L, ne, centre, w)
+    lb = _cap_minimum(centre, half_chord, w, r, S, units, k, vertices, npts, fixed, negative, scratch)
     if lb < best - tol:
         # linearised again halfway to where that bound is least: on a cell on a slope of H the minorants
         # are then tight near the cell's low side, where the minimum is, instead of at its centre
@@ -561,7 +639,8 @@ def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, c
         if n > 0.0:
             for i in range(3):
                 lin[i] /= n
-            again = _cap_lower_bound(centre, lin, rho, half_chord, c, r, L, ne, S, k, scratch)
+            ellipsoid_minorant(c, L, ne, lin, w)
+            again = _cap_minimum(centre, half_chord, w, r, S, units, k, vertices, npts, fixed, negative, scratch)
             if again > lb:  # (a NaN from degenerate data is never taken)
                 lb = again
     if lb < best - tol:
@@ -572,11 +651,10 @@ def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, c
     # Minima very often sit on a kink circle, where H grows linearly across: probe the circles'
     # points nearest to the centre too, or no centre would get within tol of such a minimum.
     for j in range(k):
-        sn = norm3(S[j])
-        us = dot3(S[j], centre) / sn
+        us = dot3(units[j], centre)
         if abs(us) < 2.0 * half_chord * half_cos:  # sin(rho)
             for i in range(3):
-                probe[i] = centre[i] - us * S[j, i] / sn
+                probe[i] = centre[i] - us * units[j, i]
             best = _probe(probe, c, r, L, ne, S, k, best, ubest, 1e-3 * tol)
     return lb, best
 
