@@ -5,10 +5,13 @@ good as this bound, so it is checked on its own against dense samples of the cap
 that straddle one or two kink circles and tiny caps.
 """
 
+from functools import partial
+
 import numpy as np
 import pytest
 
 from reference_impl._kernels.branch_bound import (
+    NORM_FOURTH,
     VERTEX_COLUMNS,
     VERTICES,
     _cap_vertices,
@@ -16,8 +19,10 @@ from reference_impl._kernels.branch_bound import (
     _trust_region_bound,
     cell_lower_bound,
     cell_lower_bound_at,
+    cubic_norm,
     segment_units,
     taylor_cell_bound,
+    third_derivative_terms,
 )
 
 
@@ -405,3 +410,133 @@ def test_the_cap_changes_no_certified_minimum(k):
                                             -np.inf)
         assert ok0 == CERTIFIED and ok1 == CERTIFIED
         assert abs(plain - capped) <= tol, (plain, capped, cap)
+
+
+def test_third_derivative_terms_match_finite_differences():
+    """The third derivative of ``|L^T (u + s t)|`` at ``s = 0`` from :func:`third_derivative_terms` (the
+    tensor's components contracted with ``t``) against a fourth-order finite difference in long double,
+    for tangent directions ``t``; :func:`cubic_norm` bounds the tensor on the unit circle, and not
+    vacuously."""
+    from reference_impl._kernels.segments import perpendicular_unit
+    from reference_impl._kernels.two_ellipsoid import _ellipsoid_terms
+
+    rng = np.random.default_rng(60)
+    for _ in range(200):
+        _c, _r, L, _S = _problem(rng, 0)
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        a = np.array(perpendicular_unit(*u))
+        b = np.cross(u, a)
+        T = np.zeros(4)
+        for e in range(2):
+            T += third_derivative_terms(*_ellipsoid_terms(L, e, *u, *a, *b))
+        phi = rng.uniform(0, 2 * np.pi, 8)
+        for p in phi:
+            t1, t2 = np.cos(p), np.sin(p)
+            along = T[0] * t1**3 + 3 * T[1] * t1**2 * t2 + 3 * T[2] * t1 * t2**2 + T[3] * t2**3
+            f = partial(_norms_along, L.astype(np.longdouble), u.astype(np.longdouble),
+                        (t1 * a + t2 * b).astype(np.longdouble))
+            h = np.longdouble(2e-3)
+            # f''' = (f(2h) - 2 f(h) + 2 f(-h) - f(-2h)) / (2 h^3) + O(h^2), and again at h / 2 (Richardson)
+            d3 = [(f(2 * q) - 2 * f(q) + 2 * f(-q) - f(-2 * q)) / (2 * q**3) for q in (h, h / 2)]
+            numeric = float((4 * d3[1] - d3[0]) / 3)
+            scale = sum(np.linalg.norm(L[e], 2) ** 3 / np.linalg.norm(L[e].T @ u) ** 2 for e in range(2))
+            assert abs(along - numeric) <= 1e-5 * scale, (along, numeric)
+        grid = np.linspace(0, 2 * np.pi, 3601)
+        c1, s1 = np.cos(grid), np.sin(grid)
+        largest = np.abs(T[0] * c1**3 + 3 * T[1] * c1**2 * s1 + 3 * T[2] * c1 * s1**2 + T[3] * s1**3).max()
+        assert largest <= cubic_norm(*T) * (1 + 1e-12) <= 2.0 * largest + 1e-300
+
+
+def _norms_along(L, u, d, s):
+    """``sum_e |L_e^T (u + s d)|`` in the arrays' precision (long double for the finite differences)."""
+    x = u + s * d
+    return sum(np.sqrt(np.sum((L[e].T @ x) ** 2)) for e in range(len(L)))
+
+
+def test_fourth_derivative_of_the_norm_along_a_line_is_bounded():
+    """``|d^4 |y + s m| / ds^4| <= NORM_FOURTH |m|^4 / |y + s m|^3`` (the fourth-order remainders), checked by
+    finite differences in long double on random lines, close to the bound's worst case too."""
+    rng = np.random.default_rng(61)
+    worst = 0.0
+    for _ in range(3000):
+        y = rng.normal(size=3)
+        m = rng.normal(size=3) * 10 ** rng.uniform(-1, 1)
+        if rng.uniform() < 0.5:
+            y -= 0.99 * (y @ m) / (m @ m) * m  # near the line's closest point to 0, where the bound is tight
+        f = partial(_norms_along, np.eye(3, dtype=np.longdouble)[None], y.astype(np.longdouble), m.astype(np.longdouble))
+        h = np.longdouble(1e-3) * np.linalg.norm(y) / np.linalg.norm(m)
+        d4 = float((f(2 * h) - 4 * f(h) + 6 * f(0) - 4 * f(-h) + f(-2 * h)) / h**4)
+        bound = NORM_FOURTH * np.linalg.norm(m) ** 4 / np.linalg.norm(y) ** 3
+        assert abs(d4) <= bound * (1 + 1e-4), (d4, bound)
+        worst = max(worst, abs(d4) / bound)
+    assert worst > 0.9  # and it is tight
+
+
+def _flat_minimum(rng, k, flatness):
+    """A local minimum ``u`` of a penetrating problem made flat: ``c`` moves along ``u`` until the least
+    eigenvalue of the Riemannian Hessian there is ``flatness`` (relative to the size). ``u`` stays
+    stationary (only the value of ``c . u`` changes), ``H`` curves up by ``flatness`` at second order."""
+    from reference_impl._kernels.support import _smooth_taylor
+
+    for _ in range(100):
+        c, r, L, S, u, best = _local_minimum(rng, k)
+        w = c.copy()
+        if any(abs(S[j] @ u) <= 1e-6 * np.linalg.norm(S[j]) for j in range(k)):
+            continue  # on a kink circle: not the smooth cap
+        for j in range(k):
+            w += np.sign(S[j] @ u) * S[j]
+        e1, e2, g, Hm = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3))
+        val, g1, g2, *_rest, mu, _rounding, _dmax, _dmin, _yu = _smooth_taylor(u, w, L, 2, g, Hm, e1, e2)
+        size = np.abs(c).sum() + r + np.abs(L).sum() + np.abs(S).sum()
+        shift = mu - flatness * size
+        if not (mu > 0 and val + shift > 0 and np.hypot(g1, g2) <= 1e-13 * size):
+            continue  # not a stationary point (the polish stopped short), or not penetrating once flat
+        c = c + shift * u
+        return c, r, L, S, u, float(_h(u[None], c, r, L, S, k)[0]), size
+    raise AssertionError("no flat minimum found")
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_caps_and_cell_bounds_hold_around_flat_minima(k):
+    """Where ``H`` is nearly flat at its minimum (the rows the inner bodies cannot certify), the fourth-order
+    forms carry the local cap and the second-order cell bound: both checked on dense samples, cells at
+    all distances from the minimum, and the cap wider than the third-order form alone would prove."""
+    from reference_impl._kernels.support import _curvature_holds, local_cap
+
+    rng = np.random.default_rng(62 + k)
+    wider = 0
+    for _ in range(60):
+        flatness = 10 ** rng.uniform(-5, -2)
+        c, r, L, S, u, best, size = _flat_minimum(rng, k, flatness)
+        tol = 1e-12 * size
+        cap = local_cap(c, r, L, 2, S, k, u, tol)
+        if cap > 0.0:
+            h = _h(_cap_samples(rng, u, cap, 3000), c, r, L, S, k)
+            assert h.min() >= best - tol - 1e-15, (cap, best - h.min())
+            wider += cap > 1.2 * np.arctan(_third_order_radius(u, c, L, S, k, flatness * size, _curvature_holds))
+        dmax, dmin = _semi_axes(L)
+        for _cell in range(5):
+            rho = float(10 ** rng.uniform(-3, np.log10(0.3)))
+            away = rng.uniform(0, 3) * rho
+            t = np.cross(u, rng.normal(size=3))
+            u0 = np.cos(away) * u + np.sin(away) * t / np.linalg.norm(t)
+            lb = taylor_cell_bound(u0, np.sin(0.5 * rho), c, r, L, 2, S, k, dmax, dmin)
+            h = _h(_cap_samples(rng, u0, rho, 3000), c, r, L, S, k)
+            assert lb <= h.min() + 1e-14, (lb, h.min(), rho)
+    assert wider >= 30, wider  # the fourth-order form proves the wider cap in most of them
+
+
+def _third_order_radius(u, c, L, S, k, mu, holds):
+    """The chart radius the third-order form alone proves (the old cap's curvature condition)."""
+    from reference_impl._kernels.support import _smooth_taylor
+
+    w = c.copy()
+    for j in range(k):
+        w += np.sign(S[j] @ u) * S[j]
+    e1, e2, g, Hm = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3))
+    val, *_rest, _mu, _rounding, dmax, dmin, yu = _smooth_taylor(u, w, L, 2, g, Hm, e1, e2)
+    tau = 1.0
+    while tau > 1e-12 and not holds(tau, abs(val), 2, dmax, dmin, yu, mu):
+        tau *= 0.99
+    return tau

@@ -307,6 +307,28 @@ def _cap_minimum(u0, half_chord, w, r, S, units, k, V, npts, fixed, negative, sc
 #: Bound of the third derivative of the Euclidean norm along a line, ``max |d^3 |y| / dt^3| =
 #: 2 / sqrt(3) |d|^3 / |y|^2`` (the cell bound's and :func:`support.local_cap`'s remainders).
 NORM_THIRD = 1.1547005383792517
+#: The same for the fourth derivative, ``max |d^4 |y| / dt^4| = 3 |d|^4 / |y|^3``: along the line,
+#: ``|y| = |d| sqrt(x^2 + h^2)`` and ``|d^4 sqrt(x^2 + h^2) / dx^4| = 3 h^2 |4 x^2 - h^2| / (x^2 + h^2)^(7/2)``,
+#: at most ``3 / (x^2 + h^2)^(3/2)``.
+NORM_FOURTH = 3.0
+
+
+@njit(cache=True, inline="always")
+def third_derivative_terms(ny, ya, yb, haa, hab, hbb):
+    """The third derivative of ``|L^T (u + t)|`` at ``t = 0`` on the plane spanned by the units ``a``, ``b``
+    (perpendicular to ``u``), from :func:`two_ellipsoid._ellipsoid_terms`'s values there: its components
+    ``(T_aaa, T_aab, T_abb, T_bbb)``, by ``D^3 |y| [p, q, r] = 3 (y.p)(y.q)(y.r) / |y|^5 - ((p.q)(y.r) +
+    (p.r)(y.q) + (q.r)(y.p)) / |y|^3``."""
+    inv = 1.0 / ny
+    return (-3.0 * ya * haa * inv, -(yb * haa + 2.0 * ya * hab) * inv, -(ya * hbb + 2.0 * yb * hab) * inv,
+            -3.0 * yb * hbb * inv)
+
+
+@njit(cache=True, inline="always")
+def cubic_norm(taaa, taab, tabb, tbbb):
+    """A bound of ``max_{|t| = 1} |T(t, t, t)|`` for a symmetric tensor on the plane (Cauchy-Schwarz against
+    ``(t1^3, sqrt(3) t1^2 t2, sqrt(3) t1 t2^2, t2^3)``, a unit vector)."""
+    return np.sqrt(taaa * taaa + 3.0 * taab * taab + 3.0 * tabb * tabb + tbbb * tbbb)
 #: Newton steps on the multiplier of the trust-region bound (any multiplier gives a valid bound), and
 #: the least eigenvalue of ``B + nu I`` relative to ``|B|`` it keeps (its condition number at most 1e6).
 TRUST_STEPS = 6
@@ -327,12 +349,16 @@ def taylor_cell_bound(u0, half_chord, c, r, L, ne, S, k, dmax, dmin):
     derivatives on the chart's disc (as in :func:`support.local_cap`), for ``m <= F(u0)`` and
     ``F(u0) >= 0`` (``m |u0 + t| <= m (1 + |t|^2 / 2)`` for ``m >= 0``, ``<= m`` otherwise),
 
-        phi(t) >= F(u0) - m + g . t + t^T (A - F(u0) I) t / 2 - K3 tau^3 / 6,
+        phi(t) >= F(u0) - m + g . t + t^T (A - F(u0) I) t / 2 - E,   E = K3 tau^3 / 6,
 
-    so ``m = F(u0) + T - K3 tau^3 / 6`` is a bound, ``T`` a lower bound of the trust-region problem
-    ``min_{|t| <= tau} g . t + t^T B t / 2`` (:func:`_trust_region_bound`). Exact to second order where
-    :func:`cell_lower_bound` is exact to first: near a flat minimum the search's cells stop splitting
-    much sooner.
+    so ``m = F(u0) + T - E`` is a bound, ``T`` a lower bound of the trust-region problem
+    ``min_{|t| <= tau} g . t + t^T B t / 2`` (:func:`_trust_region_bound`). One order further, with ``T3``
+    the third derivative of the ellipsoid terms at ``u0`` (:func:`third_derivative_terms`) and ``K4`` a
+    bound of their fourth derivatives on the disc, ``E = |T3| tau^3 / 6 + K4 tau^4 / 24`` holds as well;
+    the smaller of the two is used. ``|T3|`` is often several times below ``K3``: the terms' third
+    derivatives partly cancel, and ``K3`` takes each at its worst over all directions and the disc.
+    Exact to second order where :func:`cell_lower_bound` is exact to first: near a flat minimum the
+    search's cells stop splitting much sooner.
 
     Parameters
     ----------
@@ -373,7 +399,9 @@ def taylor_cell_bound(u0, half_chord, c, r, L, ne, S, k, dmax, dmin):
     g1 = wx * a0 + wy * a1 + wz * a2
     g2 = wx * b0 + wy * b1 + wz * b2
     A11, A12, A22 = 0.0, 0.0, 0.0
+    T1, T2, T3, T4 = 0.0, 0.0, 0.0, 0.0
     k3 = 0.0
+    k4 = 0.0
     size = abs(r)
     for e in range(ne):
         ny, ya, yb, haa, hab, hbb = _ellipsoid_terms(L, e, u0[0], u0[1], u0[2], a0, a1, a2, b0, b1, b2)
@@ -383,10 +411,14 @@ def taylor_cell_bound(u0, half_chord, c, r, L, ne, S, k, dmax, dmin):
         A11 += haa
         A12 += hab
         A22 += hbb
+        t1, t2, t3, t4 = third_derivative_terms(ny, ya, yb, haa, hab, hbb)
+        T1, T2, T3, T4 = T1 + t1, T2 + t2, T3 + t3, T4 + t4
         low = max(dmin[e], ny - dmax[e] * tau)
         if not low > 0.0:
             return -np.inf
-        k3 += dmax[e] * dmax[e] * dmax[e] / (low * low)
+        d3 = dmax[e] * dmax[e] * dmax[e] / (low * low)
+        k3 += d3
+        k4 += d3 * dmax[e] / low
         size += ny + dmax[e] * dmax[e] / low
     # a crossing segment: |s . v| >= xi s . v, xi cancelling the tangential gradient along s
     for j in range(k):
@@ -402,11 +434,15 @@ def taylor_cell_bound(u0, half_chord, c, r, L, ne, S, k, dmax, dmin):
     if not f0 >= 0.0:
         return -np.inf
     size += f0
-    k3 *= NORM_THIRD
+    # the remainder after the second-order terms: third order with K3, or the third derivative at u0
+    # and fourth order with K4, whichever is less (the latter wins on all but the largest cells)
+    tau3 = tau * tau * tau
+    remainder = min(NORM_THIRD * k3 * tau3 / 6.0,
+                    cubic_norm(T1, T2, T3, T4) * tau3 / 6.0 + NORM_FOURTH * k4 * tau3 * tau / 24.0)
     trust = _trust_region_bound(g1, g2, A11 - f0, A12, A22 - f0, tau)
     # rounding: the data are exact to ulps of size (the Hessian's entries are at most of order size)
     slack = 1e-13 * size + 1e-9 * abs(trust) + 1e-14 * (abs(g1) + abs(g2)) * tau
-    bound = r + f0 + trust - k3 * tau * tau * tau / 6.0 - slack
+    bound = r + f0 + trust - remainder - slack
     return bound if bound > -np.inf else -np.inf  # NaN from degenerate data: no bound
 
 

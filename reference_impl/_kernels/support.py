@@ -19,9 +19,17 @@ import numpy as np
 from numba import njit
 
 from ..tolerance import tol
-from .branch_bound import NORM_THIRD, STOPPED, branch_and_bound, semi_axis_range
+from .branch_bound import (
+    NORM_FOURTH,
+    NORM_THIRD,
+    STOPPED,
+    branch_and_bound,
+    cubic_norm,
+    semi_axis_range,
+    third_derivative_terms,
+)
 from .h_value import support_value
-from .two_ellipsoid import certified_solve, stationary_point
+from .two_ellipsoid import _ellipsoid_terms, certified_solve, stationary_point
 from .vec import cross3, dot3, norm3
 
 #: Tolerance of the two-ellipsoid global certificate, relative to the size of the pair.
@@ -534,10 +542,12 @@ def local_cap(c, r, L, ne, S, k, u, tol):
     if not mu > 0.0:
         return kink
     gt = np.sqrt(g1 * g1 + g2 * g2)
-    # the largest tau with tau <= 2.9 mu / K3(tau) (K3 grows with tau, so the test is monotone)
+    cubic = _third_derivative_norm(L, ne, u, e1, e2) if val >= 0.0 else np.inf
+    # the largest tau with tau <= 2.9 mu / K3(tau), or its fourth-order form (both grow with tau, so the
+    # test is monotone)
     tau = 1.0
     for _ in range(CAP_HALVINGS):
-        if _curvature_holds(tau, abs(val), ne, dmax, dmin, yu, mu):
+        if _smooth_cap_holds(tau, val, cubic, ne, dmax, dmin, yu, mu):
             break
         tau *= 0.5
     else:
@@ -548,11 +558,44 @@ def local_cap(c, r, L, ne, S, k, u, tol):
     hi = 2.0 * tau if tau < 1.0 else tau
     for _ in range(CAP_BISECTIONS):
         mid = 0.5 * (tau + hi)
-        if gt * mid <= 0.5 * tol and _curvature_holds(mid, abs(val), ne, dmax, dmin, yu, mu):
+        if gt * mid <= 0.5 * tol and _smooth_cap_holds(mid, val, cubic, ne, dmax, dmin, yu, mu):
             tau = mid
         else:
             hi = mid
     return max(kink, np.arctan(tau))
+
+
+@njit(cache=True, inline="always")
+def _smooth_cap_holds(tau, val, cubic, ne, dmax, dmin, yu, mu):
+    """The curvature condition of :func:`local_cap`'s smooth cap on the chart radius ``tau``: at third
+    order (:func:`_curvature_holds`), or, where ``F(u) >= 0``, at fourth order. There ``sqrt(1 + |t|^2) <=
+    1 + |t|^2 / 2`` bounds the last term of ``phi`` exactly, and
+
+        phi(t) >= -|g_T| |t| + mu |t|^2 / 2 - |T3| |t|^3 / 6 - K4 |t|^4 / 24
+
+    with ``T3`` (``cubic``: its norm) the ellipsoid terms' third derivative at ``u`` and ``K4`` a bound of
+    their fourth derivatives on the disc (:data:`branch_bound.NORM_FOURTH`), so the cap holds if
+    ``|T3| tau / 6 + K4 tau^2 / 24 <= (2.9 / 3) mu / 2``. Where ``H`` is flat at ``u``, ``|T3|`` is often several
+    times below ``K3``, and the cap that many times wider."""
+    if _curvature_holds(tau, abs(val), ne, dmax, dmin, yu, mu):
+        return True
+    k4 = 0.0
+    for e in range(ne):
+        low = max(dmin[e], yu[e] - dmax[e] * tau)
+        k4 += dmax[e] * dmax[e] * dmax[e] * dmax[e] / (low * low * low)
+    return cubic * tau / 6.0 + NORM_FOURTH * k4 * tau * tau / 24.0 <= CAP_FRACTION / 3.0 * 0.5 * mu
+
+
+@njit(cache=True)
+def _third_derivative_norm(L, ne, u, e1, e2):
+    """:func:`branch_bound.cubic_norm` of the ellipsoid terms' third derivative at the unit ``u`` on the
+    plane of the units ``e1``, ``e2`` (perpendicular to ``u``), all arrays of shape (3,)."""
+    T1, T2, T3, T4 = 0.0, 0.0, 0.0, 0.0
+    for e in range(ne):
+        ny, ya, yb, haa, hab, hbb = _ellipsoid_terms(L, e, u[0], u[1], u[2], e1[0], e1[1], e1[2], e2[0], e2[1], e2[2])
+        t1, t2, t3, t4 = third_derivative_terms(ny, ya, yb, haa, hab, hbb)
+        T1, T2, T3, T4 = T1 + t1, T2 + t2, T3 + t3, T4 + t4
+    return cubic_norm(T1, T2, T3, T4)
 
 
 @njit(cache=True)
