@@ -245,11 +245,10 @@ def signed_distance(A: Shape, B: Shape, *, parallel: bool = False, out: Distance
             kernel(*_elliptic(A), *_round(B), False, dist, pa, pb, normal)
         else:
             kernel(*_elliptic(B), *_round(A), True, dist, pb, pa, normal)
+    elif not par:
+        pairs.elliptic_batch(*_elliptic(A), *_elliptic(B), dist, pa, pb, normal)
     else:
-        pA = kernel_arrays(pack(A))
-        pB = kernel_arrays(pack(B))
-        kernel = pairs.batch_signed_distance_parallel if par else batch_signed_distance
-        kernel(*pA, *pB, dist, pa, pb, normal)
+        pairs.batch_signed_distance_parallel(*kernel_arrays(pack(A)), *kernel_arrays(pack(B)), dist, pa, pb, normal)
     if out is not None:
         return out
     if batched:

@@ -293,6 +293,29 @@ def test_a_spherical_ellipsoid_is_a_ball():
     np.testing.assert_allclose(got.distance, want.distance, rtol=0, atol=1e-15)
 
 
+@pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
+def test_public_call_answers_as_the_packed_call(kinds):
+    """The public batch call reads the shapes' own arrays (no packed copy): on the families under test,
+    spherical ellipsoids and zero half-lengths among them, in both orders, it returns the packed call's
+    results bit for bit, and so does the parallel variant."""
+    rng = np.random.default_rng(12)
+    families = _pairs_under_test(kinds, rng)
+    A, B = families["concentric"]
+    n = len(A)
+    arrays = A.arrays()
+    ball_like = {k: np.array(v) for k, v in arrays.items()}
+    ball_like["semi_axes"][: n // 2] = ball_like["semi_axes"][: n // 2, :1]  # three equal semi-axes
+    if "half_length" in ball_like:
+        ball_like["half_length"][n // 4:] = 0.0
+    families["spherical"] = (type(A)(**ball_like), B)
+    for name, (A, B) in families.items():
+        for X, Y in ((A, B), (B, A)):
+            want = ri.signed_distance_packed(pack(X), pack(Y))
+            for got in (ri.signed_distance(X, Y), ri.signed_distance(X, Y, parallel=True)):
+                for field, a, b in zip(want._fields, got, want, strict=True):
+                    assert np.array_equal(a, b), f"{name}: {field}"
+
+
 def _agreement_with_the_search(families, path_of_interest, what):
     """Rows of each family (both argument orders) whose fast-path outcome ``path_of_interest`` selects,
     answered by the public call: their distances against the exhaustive search on its own (1e-11 m), the

@@ -253,6 +253,47 @@ def batch_signed_distance_parallel(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, s
         _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, np.empty((WORK_ROWS, 3)))
 
 
+@njit(cache=True, error_model="numpy")
+def elliptic_batch(cA, RA, DA, hA, cB, RB, DB, hB, dist, pa, pb, normal):
+    """:func:`batch_signed_distance` over pairs of ellipsoids or elliptical capsules given by the shapes'
+    own arrays, without packing them first (the public batch call's two-ellipsoid case).
+
+    Parameters
+    ----------
+    cA, cB : arrays, shape (N, 3)
+        Centres.
+    RA, RB : arrays, shape (N, 3, 3)
+        Rotations (an elliptical capsule's segment lies along ``R[:, :, 2]``).
+    DA, DB : arrays, shape (N, 3)
+        Semi-axes.
+    hA, hB : arrays, shape (N,)
+        Half-lengths of the segments (0: an ellipsoid).
+    dist, pa, pb, normal : arrays, shape (N,) and (N, 3)
+        Written per row.
+    """
+    work = np.empty((WORK_ROWS, 3))
+    # one packed row per side, refilled for each pair: the row kernel reads the packed layout
+    pcA, psA, pcB, psB = np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3))
+    pRA, pRB = np.empty((1, 3, 3)), np.empty((1, 3, 3))
+    pDA, pDB = np.empty((1, 3)), np.empty((1, 3))
+    ball = np.zeros(1)
+    elliptic = np.ones(1, dtype=np.bool_)
+    d1, pa1, pb1, n1 = np.empty(1), np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3))
+    for i in range(dist.shape[0]):
+        for a in range(3):
+            pcA[0, a], pcB[0, a] = cA[i, a], cB[i, a]
+            pDA[0, a], pDB[0, a] = DA[i, a], DB[i, a]
+            for b in range(3):
+                pRA[0, a, b], pRB[0, a, b] = RA[i, a, b], RB[i, a, b]
+            # as pack(): the half-vector h R[:, 2], exactly zero for an ellipsoid
+            psA[0, a] = hA[i] * RA[i, a, 2] if hA[i] != 0.0 else 0.0
+            psB[0, a] = hB[i] * RB[i, a, 2] if hB[i] != 0.0 else 0.0
+        _row(pcA, ball, elliptic, pRA, pDA, psA, pcB, ball, elliptic, pRB, pDB, psB, d1, pa1, pb1, n1, 0, work)
+        dist[i] = d1[0]
+        for a in range(3):
+            pa[i, a], pb[i, a], normal[i, a] = pa1[0, a], pb1[0, a], n1[0, a]
+
+
 # --------------------------------------------------------------------------------------------
 # Mixed pairs of packed volumes by index: all pairs of a posture in one call.
 # --------------------------------------------------------------------------------------------
