@@ -579,11 +579,7 @@ def _smooth_cap_holds(tau, val, cubic, ne, dmax, dmin, yu, mu):
     times below ``K3``, and the cap that many times wider."""
     if _curvature_holds(tau, abs(val), ne, dmax, dmin, yu, mu):
         return True
-    k4 = 0.0
-    for e in range(ne):
-        low = max(dmin[e], yu[e] - dmax[e] * tau)
-        k4 += dmax[e] * dmax[e] * dmax[e] * dmax[e] / (low * low * low)
-    return cubic * tau / 6.0 + NORM_FOURTH * k4 * tau * tau / 24.0 <= CAP_FRACTION / 3.0 * 0.5 * mu
+    return _remainder_coefficient(tau, abs(val), cubic, ne, dmax, dmin, yu) <= CAP_FRACTION / 3.0 * 0.5 * mu
 
 
 @njit(cache=True)
@@ -658,7 +654,8 @@ def _kink_cap(u, w, L, ne, s, tol, g, Hm, e1, e2):
     along the circle carries ``alpha``), ``lam >= tau (|a12| + max(0, -a22) / 2 + K3 tau / 6)`` (the kink
     carries ``beta``), ``|g_a| tau <= tol / 4`` and ``delta <= tol / 4``. The smooth minorant's cap needs
     the least eigenvalue of the whole Hessian instead, which at a kink minimum is often small or
-    negative across the circle.
+    negative across the circle. Where ``F(u) >= 0``, the fourth-order remainder of
+    :func:`_smooth_cap_holds` may take the place of ``K3 tau / 6`` (:func:`_remainder_coefficient`).
     """
     val, g1, g2, h11, h12, h22, mu, rounding, dmax, dmin, yu = _smooth_taylor(u, w, L, ne, g, Hm, e1, e2)
     if not mu > -np.inf:
@@ -681,10 +678,11 @@ def _kink_cap(u, w, L, ne, s, tol, g, Hm, e1, e2):
     if not a11 > 0.0:
         return 0.0
     defect = abs(dot3(s, u))
+    cubic = _third_derivative_norm(L, ne, u, e1, e2) if val >= 0.0 else np.inf
     # every condition of the cap is monotone in tau: halving from 1, then bisection between the last two
     tau = 1.0
     for _ in range(CAP_HALVINGS):
-        if _kink_cap_holds(tau, val, defect, ne, dmax, dmin, yu, a11, a12, a22, lam, g_along, tol):
+        if _kink_cap_holds(tau, val, defect, cubic, ne, dmax, dmin, yu, a11, a12, a22, lam, g_along, tol):
             break
         tau *= 0.5
     else:
@@ -692,7 +690,7 @@ def _kink_cap(u, w, L, ne, s, tol, g, Hm, e1, e2):
     hi = 2.0 * tau if tau < 1.0 else tau
     for _ in range(CAP_BISECTIONS):
         mid = 0.5 * (tau + hi)
-        if _kink_cap_holds(mid, val, defect, ne, dmax, dmin, yu, a11, a12, a22, lam, g_along, tol):
+        if _kink_cap_holds(mid, val, defect, cubic, ne, dmax, dmin, yu, a11, a12, a22, lam, g_along, tol):
             tau = mid
         else:
             hi = mid
@@ -707,11 +705,28 @@ def _curvature_holds(tau, scale, ne, dmax, dmin, yu, curvature):
 
 
 @njit(cache=True, inline="always")
-def _kink_cap_holds(tau, val, defect, ne, dmax, dmin, yu, a11, a12, a22, lam, g_along, tol):
-    """The conditions of :func:`_kink_cap` on the chart radius ``tau``."""
-    k3 = _third_derivative_bound(abs(val) + defect, ne, dmax, dmin, yu, tau)
-    return (tau <= CAP_FRACTION * a11 / k3 and lam >= tau * (abs(a12) + 0.5 * max(0.0, -a22) + k3 * tau / 6.0)
+def _kink_cap_holds(tau, val, defect, cubic, ne, dmax, dmin, yu, a11, a12, a22, lam, g_along, tol):
+    """The conditions of :func:`_kink_cap` on the chart radius ``tau``, with the remainder's coefficient
+    of :func:`_remainder_coefficient` (``cubic``: ``|T3|`` at ``u``, ``inf`` where ``F(u) < 0``)."""
+    rem = _remainder_coefficient(tau, abs(val) + defect, cubic, ne, dmax, dmin, yu)
+    return (rem <= CAP_FRACTION / 3.0 * 0.5 * a11 and lam >= tau * (abs(a12) + 0.5 * max(0.0, -a22) + rem)
             and abs(g_along) * tau <= 0.25 * tol and defect * (1.0 + np.sqrt(1.0 + tau * tau)) <= 0.25 * tol)
+
+
+@njit(cache=True, inline="always")
+def _remainder_coefficient(tau, scale, cubic, ne, dmax, dmin, yu):
+    """A ``C`` with ``|phi's remainder after second order| <= C |t|^2`` on ``|t| <= tau``: ``K3(tau) tau / 6``
+    (:func:`_third_derivative_bound`, ``scale`` the coefficient of ``sqrt(1 + |t|^2)``), or where
+    ``F(u) >= 0`` (``cubic`` finite) the fourth-order ``|T3| tau / 6 + K4 tau^2 / 24`` of
+    :func:`_smooth_cap_holds`, whichever is less."""
+    rem = _third_derivative_bound(scale, ne, dmax, dmin, yu, tau) * tau / 6.0
+    if cubic < np.inf:
+        k4 = 0.0
+        for e in range(ne):
+            low = max(dmin[e], yu[e] - dmax[e] * tau)
+            k4 += dmax[e] * dmax[e] * dmax[e] * dmax[e] / (low * low * low)
+        rem = min(rem, cubic * tau / 6.0 + NORM_FOURTH * k4 * tau * tau / 24.0)
+    return rem
 
 
 @njit(cache=True)
@@ -728,7 +743,9 @@ def _corner_cap(u, w, L, ne, S, tol, g, Hm, e1, e2):
     directions. A strict corner minimum has ``gamma > 0``: ``H`` grows linearly away from it, and
     ``H >= H(u) - tol`` holds on ``|t| <= tau`` if ``gamma + mu tau / 2 - K3(tau) tau^2 / 6 >= 0`` (the left side
     is concave in ``tau``, so it holds on all of ``[0, tau]``) and ``delta <= tol / 2``. ``mu`` may be
-    negative here: the kinks hold the minimum.
+    negative here: the kinks hold the minimum. ``K3(tau) tau / 6`` is the remainder's coefficient of
+    :func:`_remainder_coefficient`, fourth order where ``F(u) >= 0``; with it fixed at the cap's ``tau``, the
+    left side is linear in ``|t|`` on the disc, so it holds there once it holds at both ends.
     """
     su0 = dot3(S[0], u)
     su1 = dot3(S[1], u)
@@ -751,10 +768,11 @@ def _corner_cap(u, w, L, ne, S, tol, g, Hm, e1, e2):
     if not gamma > 0.0:
         return 0.0
     defect = abs(su0) + abs(su1)
+    cubic = _third_derivative_norm(L, ne, u, e1, e2) if val >= 0.0 else np.inf
     tau = 1.0
     for _ in range(CAP_HALVINGS):
-        k3 = _third_derivative_bound(abs(val) + defect, ne, dmax, dmin, yu, tau)
-        if gamma + 0.5 * mu * tau - k3 * tau * tau / 6.0 >= 0.0 and \
+        rem = _remainder_coefficient(tau, abs(val) + defect, cubic, ne, dmax, dmin, yu)
+        if gamma + 0.5 * mu * tau - rem * tau >= 0.0 and \
                 defect * (1.0 + np.sqrt(1.0 + tau * tau)) <= 0.5 * tol:
             return np.arctan(tau)
         tau *= 0.5
