@@ -18,7 +18,7 @@ from ..tolerance import tol
 from .h_value import support_value
 from .segments import perpendicular_unit
 from .two_ellipsoid import _ellipsoid_terms
-from .vec import dot3, norm3
+from .vec import cross3, dot3, norm3
 
 #: Cube-face cells per side at the start (6 * 3 * 3 = 54 cells of angular radius < 0.45 rad).
 START_CELLS = 3
@@ -131,12 +131,10 @@ def segment_units(S, k, out):
             out[j, i] = S[j, i] / sn
     out[2, 0], out[2, 1], out[2, 2] = 0.0, 0.0, 0.0
     if k == 2:
-        x0 = S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]
-        x1 = S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]
-        x2 = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-        xn = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-        if xn > 0.0:
-            out[2, 0], out[2, 1], out[2, 2] = x0 / xn, x1 / xn, x2 / xn
+        cross3(S[0], S[1], out[2])
+        xn = norm3(out[2])
+        for i in range(3):
+            out[2, i] = out[2, i] / xn if xn > 0.0 else 0.0
 
 
 @njit(cache=True, inline="always")
