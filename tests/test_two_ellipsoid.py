@@ -447,38 +447,56 @@ def test_exact_walk_reaches_a_stationary_point_on_random_pairs(kinds):
 
 @pytest.mark.parametrize("kinds", TWO_ELLIPSOID_KINDS, ids=KIND_IDS)
 def test_ball_in_folded_body_agrees_with_the_bodys_exact_minimum(kinds):
-    """The S-lemma test of the folded inner body (``ball_in_folded_body``) against two oracles of the same
-    body: its exact minimum (``inner_bound`` with every segment folded, by the eigen-decomposition and
-    the one-ellipsoid solvers) and a dense sample of ``G`` on the sphere. It never proves a target above
-    the sampled minimum, whatever the target, and it proves the certificate's own target
-    ``H(u) - tol`` wherever the exact minimum clears it by half the tolerance (the body touches ``M``
-    at ``u``, where its multiplier is the right one)."""
+    """The S-lemma test of the one-ellipsoid inner bodies (``ball_in_folded_body``, the segments off their
+    kink circles folded in or by their linear minorants) against three oracles: a dense sample of its
+    body ``G`` (the ellipsoid with the kinks' extra axes, rebuilt here from the multipliers), a dense
+    sample of ``H``, and the exact minimum of the body without the extra axes (``inner_bound``, by the
+    eigen-decomposition and the one-ellipsoid solvers), which is below ``G``'s. It never proves a target
+    above either sampled minimum, whatever the target, and it proves the certificate's own target
+    ``H(u) - tol`` wherever that exact minimum clears it by half the tolerance (the body touches ``M`` at
+    ``u``, where its multiplier is the right one). With segments, the linear minorants prove rows the
+    folded body does not."""
     from reference_impl._kernels import two_ellipsoid as te
 
     rng = np.random.default_rng([13, *map(len, kinds)])
     sphere = rng.normal(size=(20_000, 3))
     sphere /= np.linalg.norm(sphere, axis=1)[:, None]
     work = np.empty((9, 3))
-    touching = missed = 0
+    touching = missed = only_linear = 0
     failures = []
     for c, r, L, S, k, u, xi0, xi1, twist, scale in _folded_body_cases(kinds, rng):
         tol = CERTIFICATE_TOL * scale
-        exact, _g0, _g1, _g2 = te.inner_bound(c, r, L, S, k, *u, twist, False, -1, xi0, xi1, 0.0, 0.0, 0.0,
-                                              -np.inf, np.bool_(False), work)
-        cx, cy, cz = te._inner_body(c, L, S, k, *u, twist, False, -1, xi0, xi1, 0.0, 0.0, 0.0, work)
-        LG = work[0:3].copy()
-        sampled = (sphere @ np.array([cx, cy, cz]) + r + np.linalg.norm(sphere @ LG, axis=1)).min()
         certificate_target = te._h(c, r, L, S, k, *u) - tol
-        for target in (certificate_target, exact - 1e-9 * scale, exact - 1e-3 * scale, sampled + 1e-12 * scale,
-                       exact + 1e-6 * scale):
-            if te.ball_in_folded_body(c, r, L, S, k, *u, twist, xi0, xi1, target, work) and target > sampled:
-                failures.append(f"proved {target:.17g} above the sampled minimum {sampled:.17g}")
-        if exact >= certificate_target + 0.5 * tol and certificate_target > r:
-            touching += 1
-            missed += not te.ball_in_folded_body(c, r, L, S, k, *u, twist, xi0, xi1, certificate_target, work)
+        sampled_h = (sphere @ c + r + np.linalg.norm(sphere @ L[0], axis=1) + np.linalg.norm(sphere @ L[1], axis=1)
+                     + np.abs(sphere @ S[:k].T).sum(axis=1)).min()
+        proved = {}
+        for fold in (True, False):
+            keep = -1 if fold else te.LINEAR_SEGMENTS
+            exact, _g0, _g1, _g2 = te.inner_bound(c, r, L, S, k, *u, twist, False, keep, xi0, xi1, 0.0, 0.0, 0.0,
+                                                  -np.inf, np.bool_(False), work)
+            cx, cy, cz = te._inner_body(c, L, S, k, *u, twist, False, keep, xi0, xi1, 0.0, 0.0, 0.0, work)
+            axes = [work[0:3].copy()]
+            for j, xi in enumerate((xi0, xi1)[:k]):
+                if xi == xi:  # on its kink circle: the rest of |s . v| beside xi s . v, as an extra axis
+                    axes.append((1.0 - min(1.0, abs(xi))) * S[j][:, None])
+            sampled = (sphere @ np.array([cx, cy, cz]) + r + np.linalg.norm(sphere @ np.hstack(axes), axis=1)).min()
+            for target in (certificate_target, exact - 1e-9 * scale, exact - 1e-3 * scale, sampled + 1e-12 * scale,
+                           exact + 1e-6 * scale):
+                if te.ball_in_folded_body(c, r, L, S, k, *u, twist, xi0, xi1, target, np.bool_(fold), work) and (
+                        target > sampled or target > sampled_h):
+                    failures.append(f"fold={fold}: proved {target:.17g} above the sampled minima {sampled:.17g} "
+                                    f"(G), {sampled_h:.17g} (H)")
+            proved[fold] = te.ball_in_folded_body(c, r, L, S, k, *u, twist, xi0, xi1, certificate_target,
+                                                  np.bool_(fold), work)
+            if exact >= certificate_target + 0.5 * tol and certificate_target > r:
+                touching += 1
+                missed += not proved[fold]
+        only_linear += proved[False] and not proved[True]
     assert not failures, "\n".join(failures[:10])
     assert touching >= 40, f"only {touching} bodies touch M at u: too few to test"
     assert missed == 0, f"{missed} of {touching} touching bodies did not prove H(u) - tol"
+    if kinds[1] == "elliptical_capsule":
+        assert only_linear >= 1, "the linear minorants proved no row the folded body does not"
 
 
 def _body_support(v, centre, LG, segments):

@@ -599,8 +599,11 @@ TWIST_REFINE = 8
 GOLDEN = 0.6180339887498949
 #: Local solves (from the best start, then from the minimiser of a failed bound) before giving up.
 MAX_DEEP_TRIES = 3
-#: ``keep`` of :func:`inner_bound` for both segments kept exact.
+#: ``keep`` of :func:`inner_bound` for both segments kept exact, and of :func:`_inner_body` for every segment
+#: off its kink circle entering by its linear minorant instead of being folded (see
+#: :func:`ball_in_folded_body`).
 BOTH_SEGMENTS = 2
+LINEAR_SEGMENTS = -2
 #: Which certificate :func:`penetrating_solve` found (``REFUSED_STATIONARY``: none, at a stationary point of
 #: ``H`` whose witness is within the tolerance, where the inner bodies failed).
 REFUSED = 0
@@ -702,6 +705,9 @@ def _inner_body(c, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, hy, 
             cx, cy, cz = cx + xj * S[j, 0], cy + xj * S[j, 1], cz + xj * S[j, 2]
             continue
         sg = 1.0 if S[j, 0] * u0 + S[j, 1] * u1 + S[j, 2] * u2 >= 0.0 else -1.0
+        if keep == LINEAR_SEGMENTS:
+            cx, cy, cz = cx + sg * S[j, 0], cy + sg * S[j, 1], cz + sg * S[j, 2]
+            continue
         for i in range(3):
             LG[i, 0] += sg * S[j, i] * b0
             LG[i, 1] += sg * S[j, i] * b1
@@ -785,7 +791,8 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
         ``Q_0`` the Householder reflection taking ``a`` to ``b``; else the rotation about ``a x b`` (two
         families of inner bodies: where one is too thin the other often is not).
     keep : int
-        The segment kept exact (``-1``: none; ``BOTH_SEGMENTS``: both, with two segments). Two exact
+        The segment kept exact (``-1``: none; ``BOTH_SEGMENTS``: both, with two segments;
+        ``LINEAR_SEGMENTS``: none, and those off their kink circles by their linear minorants, not folded). Two exact
         segments (both, or one and the half-space term) go to :func:`one_ellipsoid.two_segment_minimum`.
     xi0, xi1 : float
         The multipliers of segments 0 and 1 on their kink circles at ``u`` (``nan``: off its circle).
@@ -866,24 +873,33 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
 
 
 @njit(cache=True, error_model="numpy")
-def ball_in_folded_body(c, r, L, S, k, u0, u1, u2, twist, xi0, xi1, target, work):
-    """Whether the inner body of :func:`inner_bound` with every segment folded (``keep = -1``, no half-space)
-    proves ``min H >= target``: the S-lemma instead of the body's exact minimum, for a fraction of its cost.
+def ball_in_folded_body(c, r, L, S, k, u0, u1, u2, twist, xi0, xi1, target, fold, work):
+    """Whether an inner body of one ellipsoid tight at ``u`` proves ``min H >= target``: the S-lemma instead
+    of the body's exact minimum, for a fraction of its cost.
 
-    That body's ``G`` is the support function of ``E + B(0, r)``, ``E = {c' + L_G x : |x| <= 1}``, so
+    The body is that of :func:`inner_bound` with no segment kept exact and no half-space: the ellipsoids
+    folded into ``L_G``, each segment off its kink circle at ``u`` folded in too (``fold``) or entering by
+    its linear minorant ``sign(s_j . u) s_j . v`` (which keeps the folded ellipsoids' curvature at ``u``:
+    folding a linear term into a norm dilutes it), and each segment on its kink circle by
+    ``|s . v| >= xi s . v + (1 - |xi|) |s . v|`` with the rest as an extra axis of the ellipsoid,
+    ``|L_G^T v| + beta |s . v| >= sqrt(|L_G^T v|^2 + beta^2 (s . v)^2)``, tight at ``u`` (``s . u = 0``), where
+    it adds ``H``'s growth across the kink as curvature. So ``G`` is the support function of
+    ``E + B(0, r)``, ``E = {c' + P^(1/2) x : |x| <= 1}``, ``P = L_G L_G^T + sum_j beta_j^2 s_j s_j^T``, and
     ``min G >= target`` iff the ball ``B(0, rho)``, ``rho = target - r``, lies in ``E``. For any ``mu > 0``
-    with ``B = mu L_G L_G^T - I`` positive definite, ``s = 1 - mu rho^2 - mu c'^T B^-1 c' >= 0`` proves it
-    (the S-lemma; ``docs/kernels.md``), and ``mu = 1 / (|L_G^T u| rho)`` is the multiplier of a ball
-    touching ``E`` at ``u``. ``c'^T B^-1 c'`` comes from the Cholesky factor ``R`` of ``B``: the computed
-    value is exact for a matrix within ``delta = 32 eps (mu |L_G|_F^2 + 1)`` of ``B`` (forming ``B``, the
-    factorisation and the substitution), which moves it by at most ``delta |B^-1 c'|^2 / (1 - delta /
-    lambda_min)``, with ``lambda_min >= 1 / |R^-1|_F^2`` from the computed inverse of the factor. ``rho``
-    carries the margin of :func:`inner_bound` for the rounding of ``Q`` (16 ulps of the body's size).
+    with ``B = mu P - I`` positive definite, ``s = 1 - mu rho^2 - mu c'^T B^-1 c' >= 0`` proves it (the
+    S-lemma; ``docs/kernels.md``), and ``mu = 1 / (|P^(1/2) u| rho)`` is the multiplier of a ball touching
+    ``E`` at ``u``. ``c'^T B^-1 c'`` comes from the Cholesky factor ``R`` of ``B``: the computed value is
+    exact for a matrix within ``delta = 32 eps (mu tr(P) + 1)`` of ``B`` (forming ``B``, the factorisation
+    and the substitution), which moves it by at most ``delta |B^-1 c'|^2 / (1 - delta / lambda_min)``, with
+    ``lambda_min >= 1 / |R^-1|_F^2`` from the computed inverse of the factor. ``rho`` carries the margin of
+    :func:`inner_bound` for the rounding of ``Q`` (16 ulps of the body's size).
 
     Parameters
     ----------
     c, r, L, S, k, u0, u1, u2, twist, xi0, xi1, target
         As in :func:`inner_bound` (``reflect`` False).
+    fold : bool
+        Fold the segments off their kink circles into ``L_G`` (else their linear minorants).
     work : array, shape (9, 3)
 
     Returns
@@ -892,26 +908,36 @@ def ball_in_folded_body(c, r, L, S, k, u0, u1, u2, twist, xi0, xi1, target, work
         True when proven; False is no verdict (the exact minimum may still reach ``target``).
     """
     LG = work[0:3]
-    cx, cy, cz = _inner_body(c, L, S, k, u0, u1, u2, twist, False, -1, xi0, xi1, 0.0, 0.0, 0.0, work)
-    fro = 0.0
-    for i in range(3):
-        for m in range(3):
-            fro += LG[i, m] * LG[i, m]
-    size = r + np.sqrt(cx * cx + cy * cy + cz * cz) + np.sqrt(3.0 * fro)
+    cx, cy, cz = _inner_body(c, L, S, k, u0, u1, u2, twist, False, -1 if fold else LINEAR_SEGMENTS, xi0, xi1,
+                             0.0, 0.0, 0.0, work)
+    p00 = LG[0, 0] * LG[0, 0] + LG[0, 1] * LG[0, 1] + LG[0, 2] * LG[0, 2]
+    p11 = LG[1, 0] * LG[1, 0] + LG[1, 1] * LG[1, 1] + LG[1, 2] * LG[1, 2]
+    p22 = LG[2, 0] * LG[2, 0] + LG[2, 1] * LG[2, 1] + LG[2, 2] * LG[2, 2]
+    p01 = LG[0, 0] * LG[1, 0] + LG[0, 1] * LG[1, 1] + LG[0, 2] * LG[1, 2]
+    p02 = LG[0, 0] * LG[2, 0] + LG[0, 1] * LG[2, 1] + LG[0, 2] * LG[2, 2]
+    p12 = LG[1, 0] * LG[2, 0] + LG[1, 1] * LG[2, 1] + LG[1, 2] * LG[2, 2]
+    for j in range(k):
+        xj = xi0 if j == 0 else xi1
+        if not xj == xj:
+            continue
+        beta = 1.0 - min(1.0, abs(xj))
+        a0, a1, a2 = beta * S[j, 0], beta * S[j, 1], beta * S[j, 2]
+        p00, p11, p22 = p00 + a0 * a0, p11 + a1 * a1, p22 + a2 * a2
+        p01, p02, p12 = p01 + a0 * a1, p02 + a0 * a2, p12 + a1 * a2
+    trace = p00 + p11 + p22
+    size = r + np.sqrt(cx * cx + cy * cy + cz * cz) + np.sqrt(3.0 * trace)
     rho = target - r + 16.0 * EPS * size
-    y0 = LG[0, 0] * u0 + LG[1, 0] * u1 + LG[2, 0] * u2
-    y1 = LG[0, 1] * u0 + LG[1, 1] * u1 + LG[2, 1] * u2
-    y2 = LG[0, 2] * u0 + LG[1, 2] * u1 + LG[2, 2] * u2
-    mu = 1.0 / (np.sqrt(y0 * y0 + y1 * y1 + y2 * y2) * rho)
+    yy = p00 * u0 * u0 + p11 * u1 * u1 + p22 * u2 * u2 + 2.0 * (p01 * u0 * u1 + p02 * u0 * u2 + p12 * u1 * u2)
+    mu = 1.0 / (np.sqrt(yy) * rho)  # any mu > 0 gives a valid test: its rounding does not matter
     if not (rho > 0.0 and mu > 0.0 and mu < np.inf):
         return False
-    # B = mu L_G L_G^T - I and its Cholesky factor (rows l0., l1., l2.)
-    b00 = mu * (LG[0, 0] * LG[0, 0] + LG[0, 1] * LG[0, 1] + LG[0, 2] * LG[0, 2]) - 1.0
-    b11 = mu * (LG[1, 0] * LG[1, 0] + LG[1, 1] * LG[1, 1] + LG[1, 2] * LG[1, 2]) - 1.0
-    b22 = mu * (LG[2, 0] * LG[2, 0] + LG[2, 1] * LG[2, 1] + LG[2, 2] * LG[2, 2]) - 1.0
-    b01 = mu * (LG[0, 0] * LG[1, 0] + LG[0, 1] * LG[1, 1] + LG[0, 2] * LG[1, 2])
-    b02 = mu * (LG[0, 0] * LG[2, 0] + LG[0, 1] * LG[2, 1] + LG[0, 2] * LG[2, 2])
-    b12 = mu * (LG[1, 0] * LG[2, 0] + LG[1, 1] * LG[2, 1] + LG[1, 2] * LG[2, 2])
+    # B = mu P - I and its Cholesky factor (rows l0., l1., l2.)
+    b00 = mu * p00 - 1.0
+    b11 = mu * p11 - 1.0
+    b22 = mu * p22 - 1.0
+    b01 = mu * p01
+    b02 = mu * p02
+    b12 = mu * p12
     if not b00 > 0.0:
         return False
     l00 = np.sqrt(b00)
@@ -936,7 +962,7 @@ def ball_in_folded_body(c, r, L, S, k, u0, u1, u2, twist, xi0, xi1, target, work
     if not shrink > 0.5:
         return False
     inv_f = xf / shrink
-    delta = 32.0 * EPS * (mu * fro + 1.0)
+    delta = 32.0 * EPS * (mu * trace + 1.0)
     lam_lo = 1.0 / (inv_f * inv_f) - delta
     if not lam_lo > 2.0 * delta:
         return False
@@ -1186,8 +1212,9 @@ def _half_bodies_curve_down(c, L, S, k, u0, u1, u2, xi0, xi1, work):
 
 @njit(cache=True, error_model="numpy")
 def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work, grid):
-    """The largest :func:`inner_bound` over the schedule, stopping as soon as one reaches ``target``: the
-    aligned rotation of :func:`_aligned_twist`, then the aligned reflection, each with the segment nearest
+    """The largest :func:`inner_bound` over the schedule, stopping as soon as one reaches ``target``: without
+    a half-space, first the S-lemma tests of :func:`ball_in_folded_body` (the segments folded, then by their
+    linear minorants); then the aligned rotation of :func:`_aligned_twist`, then the aligned reflection, each with the segment nearest
     its kink circle kept exact and, with two segments, then the other and then both (cheapest and most
     often certifying first); for a pair without segments, then a grid of twists and a golden-section
     refinement of its best (:func:`_twist_grid`) if ``grid``. With a half-space ``h`` (see
@@ -1208,7 +1235,13 @@ def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, w
     # enumeration (about 3.5x a one-segment body), and the other segment alone certifies about 40% of
     # the rows the first one does not
     aligned_rotation = _aligned_twist(L, u0, u1, u2, False, work[0:3])
-    if not half and ball_in_folded_body(c, r, L, S, k, u0, u1, u2, aligned_rotation, xi0, xi1, target, work):
+    if not half and ball_in_folded_body(c, r, L, S, k, u0, u1, u2, aligned_rotation, xi0, xi1, target,
+                                        np.bool_(True), work):
+        return target, u0, u1, u2
+    # the same with the segments' linear minorants: on the benchmark's penetrating pairs it certifies about
+    # half of the rows the folded body does not, which would otherwise need the bodies below
+    if not half and k > 0 and ball_in_folded_body(c, r, L, S, k, u0, u1, u2, aligned_rotation, xi0, xi1, target,
+                                                  np.bool_(False), work):
         return target, u0, u1, u2
     aligned_reflection = np.nan
     kinds = 3 if k == 2 and not half else 1
