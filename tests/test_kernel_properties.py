@@ -97,6 +97,19 @@ def test_reversal_changes_nothing(kinds, data):
         assert_witnesses_valid(A2, B2, res, eps)
 
 
+@pytest.mark.parametrize("half", [2.2251e-316, 5e-324, 1e-200, 1e-160])
+def test_a_vanishing_segment_on_a_capsules_axis_gets_an_exact_normal(half):
+    """A capsule whose segment is a few subnormals long, its centre on another capsule's axis: the
+    normal is perpendicular to that axis to rounding (a cross product among the subnormals carries too
+    few bits: it was 1.5e-8 off, and ``g(normal)`` fell 2.5e-9 m short of the depth), in both orders."""
+    A = ri.Capsule(a=[-1 / 6, -1 / 6, 13 / 12], b=[1 / 6, 1 / 6, 11 / 12], radius=0.25)
+    B = ri.Capsule(a=[0.0, -half, 1.0], b=[0.0, half, 1.0], radius=0.25)
+    for X, Y in ((A, B), (B, A), (reversed_form(A), B)):
+        res = sd(X, Y)
+        assert abs(res.distance + 0.5) <= 1e-15
+        assert_witnesses_valid(X, Y, res, 1e-14)
+
+
 # -- a walk that cycles ---------------------------------------------------------------------------
 
 

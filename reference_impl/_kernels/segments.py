@@ -186,7 +186,16 @@ def _common_perpendicular(d1x, d1y, d1z, d2x, d2y, d2z, l1, l2, first):
     ``d1 x d2`` has a direction error of ~eps / sin(angle) for nearly parallel axes, but after the
     projection the error lies in the plane perpendicular to that axis, where it tilts the other axis
     (of which only a sin(angle) part sticks out of the plane) by ~eps: accurate at any angle.
+    An axis shorter than ``1e-150`` (whose squared length ``l`` may have underflowed) is made unit first:
+    its cross product with the other would fall among the subnormals, which carry too few bits for a
+    direction.
     """
+    if max(abs(d1x), abs(d1y), abs(d1z)) < 1e-150 and (d1x != 0.0 or d1y != 0.0 or d1z != 0.0):
+        d1x, d1y, d1z = unit3(d1x, d1y, d1z)
+        l1 = 1.0
+    if max(abs(d2x), abs(d2y), abs(d2z)) < 1e-150 and (d2x != 0.0 or d2y != 0.0 or d2z != 0.0):
+        d2x, d2y, d2z = unit3(d2x, d2y, d2z)
+        l2 = 1.0
     wx = d1y * d2z - d1z * d2y
     wy = d1z * d2x - d1x * d2z
     wz = d1x * d2y - d1y * d2x
