@@ -792,8 +792,9 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
         families of inner bodies: where one is too thin the other often is not).
     keep : int
         The segment kept exact (``-1``: none; ``BOTH_SEGMENTS``: both, with two segments;
-        ``LINEAR_SEGMENTS``: none, and those off their kink circles by their linear minorants, not folded). Two exact
-        segments (both, or one and the half-space term) go to :func:`one_ellipsoid.two_segment_minimum`.
+        ``LINEAR_SEGMENTS``: none, and those off their kink circles by their linear minorants, not
+        folded). Two exact segments (both, or one and the half-space term) go to
+        :func:`one_ellipsoid.two_segment_minimum`.
     xi0, xi1 : float
         The multipliers of segments 0 and 1 on their kink circles at ``u`` (``nan``: off its circle).
     hx, hy, hz : float
@@ -1213,12 +1214,13 @@ def _half_bodies_curve_down(c, L, S, k, u0, u1, u2, xi0, xi1, work):
 @njit(cache=True, error_model="numpy")
 def _best_inner_bound(c, r, L, S, k, u0, u1, u2, xi0, xi1, target, hx, hy, hz, work, grid):
     """The largest :func:`inner_bound` over the schedule, stopping as soon as one reaches ``target``: without
-    a half-space, first the S-lemma tests of :func:`ball_in_folded_body` (the segments folded, then by their
-    linear minorants); then the aligned rotation of :func:`_aligned_twist`, then the aligned reflection, each with the segment nearest
-    its kink circle kept exact and, with two segments, then the other and then both (cheapest and most
-    often certifying first); for a pair without segments, then a grid of twists and a golden-section
-    refinement of its best (:func:`_twist_grid`) if ``grid``. With a half-space ``h`` (see
-    :func:`inner_bound`), only the segment nearest its kink circle is kept, beside the half-space term.
+    a half-space, first the S-lemma tests of :func:`ball_in_folded_body` (the segments folded, then by
+    their linear minorants); then the aligned rotation of :func:`_aligned_twist`, then the aligned
+    reflection, each with the segment nearest its kink circle kept exact and, with two segments, then
+    the other and then both (cheapest and most often certifying first); for a pair without segments,
+    then a grid of twists and a golden-section refinement of its best (:func:`_twist_grid`) if ``grid``.
+    With a half-space ``h`` (see :func:`inner_bound`), only the segment nearest its kink circle is kept,
+    beside the half-space term.
 
     A failed body whose own minimiser ``g`` has ``H(g) < target`` ends the schedule at once: ``min H`` is
     below the target, so no body can reach it (the caller restarts its walk at ``g``).
