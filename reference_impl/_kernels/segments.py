@@ -178,6 +178,15 @@ CLEAN_RELATIVE = tol.clean_contact
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _unit_if_vanishing(x, y, z, squared_length):
+    """``(v / |v|, 1)`` for a nonzero ``v`` shorter than ``1e-150``, else ``(v, squared_length)`` unchanged."""
+    if max(abs(x), abs(y), abs(z)) < 1e-150 and (x != 0.0 or y != 0.0 or z != 0.0):
+        x, y, z = unit3(x, y, z)
+        return x, y, z, 1.0
+    return x, y, z, squared_length
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _common_perpendicular(d1x, d1y, d1z, d2x, d2y, d2z, l1, l2, first):
     """Unit vector perpendicular to both axes, made exactly perpendicular to the ``first`` one
     (else the second) by projecting it out of ``d1 x d2``; perpendicular to that axis alone if the
@@ -190,12 +199,8 @@ def _common_perpendicular(d1x, d1y, d1z, d2x, d2y, d2z, l1, l2, first):
     its cross product with the other would fall among the subnormals, which carry too few bits for a
     direction.
     """
-    if max(abs(d1x), abs(d1y), abs(d1z)) < 1e-150 and (d1x != 0.0 or d1y != 0.0 or d1z != 0.0):
-        d1x, d1y, d1z = unit3(d1x, d1y, d1z)
-        l1 = 1.0
-    if max(abs(d2x), abs(d2y), abs(d2z)) < 1e-150 and (d2x != 0.0 or d2y != 0.0 or d2z != 0.0):
-        d2x, d2y, d2z = unit3(d2x, d2y, d2z)
-        l2 = 1.0
+    d1x, d1y, d1z, l1 = _unit_if_vanishing(d1x, d1y, d1z, l1)
+    d2x, d2y, d2z, l2 = _unit_if_vanishing(d2x, d2y, d2z, l2)
     wx = d1y * d2z - d1z * d2y
     wy = d1z * d2x - d1x * d2z
     wz = d1x * d2y - d1y * d2x
