@@ -502,7 +502,7 @@ def test_caps_and_cell_bounds_hold_around_flat_minima(k):
     """Where ``H`` is nearly flat at its minimum (the rows the inner bodies cannot certify), the fourth-order
     forms carry the local cap and the second-order cell bound: both checked on dense samples, cells at
     all distances from the minimum, and the cap wider than the third-order form alone would prove."""
-    from reference_impl._kernels.support import _curvature_holds, local_cap
+    from reference_impl._kernels.support import local_cap
 
     rng = np.random.default_rng(62 + k)
     wider = 0
@@ -514,7 +514,7 @@ def test_caps_and_cell_bounds_hold_around_flat_minima(k):
         if cap > 0.0:
             h = _h(_cap_samples(rng, u, cap, 3000), c, r, L, S, k)
             assert h.min() >= best - tol - 1e-15, (cap, best - h.min())
-            wider += cap > 1.2 * np.arctan(_third_order_radius(u, c, L, S, k, flatness * size, _curvature_holds))
+            wider += cap > 1.2 * np.arctan(_third_order_radius(u, c, L, S, k, flatness * size))
         dmax, dmin = _semi_axes(L)
         for _cell in range(5):
             rho = float(10 ** rng.uniform(-3, np.log10(0.3)))
@@ -527,9 +527,13 @@ def test_caps_and_cell_bounds_hold_around_flat_minima(k):
     assert wider >= 30, wider  # the fourth-order form proves the wider cap in most of them
 
 
-def _third_order_radius(u, c, L, S, k, mu, holds):
-    """The chart radius the third-order form alone proves (the old cap's curvature condition)."""
-    from reference_impl._kernels.support import _smooth_taylor
+def _third_order_radius(u, c, L, S, k, mu):
+    """The chart radius the third-order form alone proves (the old cap's curvature condition,
+    ``tau <= 2.9 mu / K3(tau)``)."""
+    from reference_impl._kernels.support import CAP_FRACTION, _smooth_taylor, _third_derivative_bound
+
+    def holds(tau, scale, ne, dmax, dmin, yu, curvature):
+        return tau <= CAP_FRACTION * curvature / _third_derivative_bound(scale, ne, dmax, dmin, yu, tau)
 
     w = c.copy()
     for j in range(k):

@@ -567,18 +567,17 @@ def local_cap(c, r, L, ne, S, k, u, tol):
 
 @njit(cache=True, inline="always")
 def _smooth_cap_holds(tau, val, cubic, ne, dmax, dmin, yu, mu):
-    """The curvature condition of :func:`local_cap`'s smooth cap on the chart radius ``tau``: at third
-    order (:func:`_curvature_holds`), or, where ``F(u) >= 0``, at fourth order. There ``sqrt(1 + |t|^2) <=
-    1 + |t|^2 / 2`` bounds the last term of ``phi`` exactly, and
+    """The curvature condition of :func:`local_cap`'s smooth cap on the chart radius ``tau``: the remainder's
+    coefficient of :func:`_remainder_coefficient` at most ``(2.9 / 3) mu / 2``. At third order that is
+    ``tau <= 2.9 mu / K3(tau)``: on the chart's disc the cubic term cannot beat the quadratic one. Where
+    ``F(u) >= 0``, ``sqrt(1 + |t|^2) <= 1 + |t|^2 / 2`` bounds the last term of ``phi`` exactly, and
 
         phi(t) >= -|g_T| |t| + mu |t|^2 / 2 - |T3| |t|^3 / 6 - K4 |t|^4 / 24
 
     with ``T3`` (``cubic``: its norm) the ellipsoid terms' third derivative at ``u`` and ``K4`` a bound of
-    their fourth derivatives on the disc (:data:`branch_bound.NORM_FOURTH`), so the cap holds if
+    their fourth derivatives on the disc (:data:`branch_bound.NORM_FOURTH`), so the cap also holds if
     ``|T3| tau / 6 + K4 tau^2 / 24 <= (2.9 / 3) mu / 2``. Where ``H`` is flat at ``u``, ``|T3|`` is often several
     times below ``K3``, and the cap that many times wider."""
-    if _curvature_holds(tau, abs(val), ne, dmax, dmin, yu, mu):
-        return True
     return _remainder_coefficient(tau, abs(val), cubic, ne, dmax, dmin, yu) <= CAP_FRACTION / 3.0 * 0.5 * mu
 
 
@@ -695,13 +694,6 @@ def _kink_cap(u, w, L, ne, s, tol, g, Hm, e1, e2):
         else:
             hi = mid
     return np.arctan(tau)
-
-
-@njit(cache=True, inline="always")
-def _curvature_holds(tau, scale, ne, dmax, dmin, yu, curvature):
-    """``tau <= 2.9 curvature / K3(tau)`` (:func:`_third_derivative_bound`): on the chart's disc of radius
-    ``tau`` the cubic term cannot beat the quadratic one."""
-    return tau <= CAP_FRACTION * curvature / _third_derivative_bound(scale, ne, dmax, dmin, yu, tau)
 
 
 @njit(cache=True, inline="always")
