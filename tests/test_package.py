@@ -141,6 +141,26 @@ def test_the_input_checks_kernel_caches_outside_the_package(tmp_path):
     assert {p for p in after if before.get(p) != after[p]} == set()
 
 
+def test_a_second_copy_of_the_package_caches_outside_its_source_tree(tmp_path):
+    """Two copies of the package in one process (a checkout beside an installed copy): each copy's kernels
+    are cached in the kernel cache, neither in ``__pycache__`` of its own folder."""
+    package = Path(reference_impl.__file__).resolve().parent
+    twin = tmp_path / "twin" / "reference_twin"
+    shutil.copytree(package, twin, ignore=shutil.ignore_patterns("__pycache__"))
+    env = dict(os.environ)
+    env.pop("NUMBA_CACHE_DIR", None)
+    env["SCABENCH_NUMBA_CACHE"] = str(tmp_path / "cache")
+    code = ("import sys\nimport numpy as np\nimport reference_impl\n"
+            f"sys.path.insert(0, {str(twin.parent)!r})\n"
+            "from reference_twin._check import check_volume_rows\n"
+            "V = np.zeros((1, 21)); V[0, 3] = 0.1\ncheck_volume_rows('v', V)\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(os.sep), env=env, capture_output=True, text=True,
+                         timeout=SUBPROCESS_TIMEOUT_S)
+    assert out.returncode == 0, out.stderr
+    assert list((tmp_path / "cache").rglob("_check*.nbi")), sorted(p.name for p in (tmp_path / "cache").rglob("*"))
+    assert list(twin.rglob("*.nb[ic]")) == []
+
+
 def test_reference_impl_imports_alone_and_leaves_numba_settings_alone(tmp_path):
     env = _kernel_cache_env()
     env.pop("NUMBA_CACHE_DIR", None)

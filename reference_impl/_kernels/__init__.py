@@ -84,14 +84,16 @@ def _install_locator() -> bool:
     mixin = getattr(caching, "_SourceFileBackedLocatorMixin", None)
     if impl is None or base is None or mixin is None or not isinstance(getattr(impl, "_locator_classes", None), list):
         return False
-    if any(getattr(cls, "_scabench_kernels", False) for cls in impl._locator_classes):
+    # one locator per copy of the package: a second copy in the same process (another checkout, an
+    # installed one) answers for its own files, or numba would cache them in its source tree
+    if any(getattr(cls, "_scabench_kernels", None) == str(_HERE) for cls in impl._locator_classes):
         return True
 
     class KernelCacheLocator(mixin, base):
         """numba cache locator for the functions defined in this folder and the package's own files only
         (None for any other)."""
 
-        _scabench_kernels = True
+        _scabench_kernels = str(_HERE)
 
         def __init__(self, py_func, py_file):
             self._py_file = py_file

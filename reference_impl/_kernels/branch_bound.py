@@ -511,7 +511,7 @@ def _face_point(face, s, t, out):
         out[i] *= inv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cell_cap(face, s0, t0, size, centre, corner):
     """Centre (written to ``centre``) and half chord ``sin(rho / 2)`` of the cap of angular radius
     ``rho`` that holds a cube-face cell (rounded up)."""
@@ -632,7 +632,8 @@ def branch_and_bound(c, r, L, ne, S, k, best, ubest, tol, cap_centres, caps, sto
     return best, status, examined
 
 
-@njit(cache=True)
+# inlined (as is _cell_cap): a call passing its twenty arrays cost about a tenth of a cell
+@njit(cache=True, inline="always")
 def _examine(face, s0, t0, size, c, r, L, ne, S, k, best, ubest, tol, scratch, units, vertices, cap_centres, caps,
              cap_half, axes):
     """Bound a cell and, unless the bound discards it, probe it (its centre and the nearest points of

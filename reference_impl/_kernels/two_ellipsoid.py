@@ -439,7 +439,7 @@ def _walk(c, r, L, S, k, tol, u0, u1, u2, exact_hessian, work):
     return True, u0, u1, u2, ke, sgm
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _certificate(c, r, L, S, k, ke, sgm, u0, u1, u2, work):
     """The point ``x`` of ``M`` at the end of :func:`_walk`: returns ``(H(u), |x - H(u) u|, |x|)`` and
     writes the segments' multipliers to ``work[2, :k]``.
@@ -482,7 +482,10 @@ def _h(c, r, L, S, k, u0, u1, u2):
     return h
 
 
-@njit(cache=True, error_model="numpy")
+# The steps every row takes once (this, _best_start, penetrating_solve, _certificate, ball_in_folded_body)
+# are inlined: their calls' array arguments cost about 6% of a row. _walk and _best_inner_bound are not:
+# inlining them too tripled the compile time. Only callers of this module's error model may inline them.
+@njit(cache=True, inline="always", error_model="numpy")
 def pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S):
     """``H``'s data of row ``i`` of a packed two-ellipsoid batch (see :func:`separated_rows`): writes ``c``
     (3,), ``L`` (2, 3, 3) and ``S`` (2, 3); returns ``(r, k, scale)``, ``scale`` the size of the pair
@@ -873,7 +876,7 @@ def inner_bound(c, r, L, S, k, u0, u1, u2, twist, reflect, keep, xi0, xi1, hx, h
     return lower, g0, g1, g2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def ball_in_folded_body(c, r, L, S, k, u0, u1, u2, twist, xi0, xi1, target, fold, work):
     """Whether an inner body of one ellipsoid tight at ``u`` proves ``min H >= target``: the S-lemma instead
     of the body's exact minimum, for a fraction of its cost.
@@ -982,7 +985,7 @@ def ball_in_folded_body(c, r, L, S, k, u0, u1, u2, twist, xi0, xi1, target, fold
     return 1.0 - t1 - t2 - 8.0 * EPS * (1.0 + t1 + t2) >= 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _best_start(c, r, L, S, k):
     """The least ``H`` over the cheap starts (the centre line, the ellipsoids' axes, the kink points):
     returns ``(H, u0, u1, u2)``."""
@@ -1023,7 +1026,7 @@ def _direction(g0, g1, g2):
     return True, g0 / gn, g1 / gn, g2 / gn
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def penetrating_solve(c, r, L, S, k, tol, best, s0, s1, s2, u_out, work):
     """Certified ``min H`` of any two-ellipsoid pair (penetrating, touching or separated), or a refusal.
 
