@@ -484,7 +484,7 @@ def _h(c, r, L, S, k, u0, u1, u2):
 
 # The steps every row takes once (this, _best_start, penetrating_solve, _certificate, ball_in_folded_body)
 # are inlined: their calls' array arguments cost about 6% of a row. _walk and _best_inner_bound are not:
-# inlining them too tripled the compile time. Only callers of this module's error model may inline them.
+# inlining them too more than doubled the compile time. Only callers of this error model may inline them.
 @njit(cache=True, inline="always", error_model="numpy")
 def pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S):
     """``H``'s data of row ``i`` of a packed two-ellipsoid batch (see :func:`separated_rows`): writes ``c``
