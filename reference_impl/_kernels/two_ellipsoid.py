@@ -483,8 +483,9 @@ def _h(c, r, L, S, k, u0, u1, u2):
 
 
 # The steps every row takes once (this, _best_start, penetrating_solve, _certificate, ball_in_folded_body)
-# are inlined: their calls' array arguments cost about 6% of a row. _walk and _best_inner_bound are not:
-# inlining them too more than doubled the compile time. Only callers of this error model may inline them.
+# are inlined: passing their array arguments cost about 6% of a row. _walk and _best_inner_bound are not
+# (inlining them as well more than doubled the compile time). An inlined function runs under its
+# caller's error model, so only functions whose callers all use numpy's are marked.
 @njit(cache=True, inline="always", error_model="numpy")
 def pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S):
     """``H``'s data of row ``i`` of a packed two-ellipsoid batch (see :func:`separated_rows`): writes ``c``
