@@ -17,7 +17,7 @@ from ..tolerance import tol
 from .one_ellipsoid import ec_round_pair
 from .segments import capsule_pair
 from .support import CERTIFICATE_TOL, minimize_two_ellipsoids, search_two_ellipsoids
-from .two_ellipsoid import WORK_ROWS, separated_row
+from .two_ellipsoid import DIRECTION_ROW, WORK_ROWS, separated_row
 from .vec import clamp, dot3, norm3
 
 #: A segment counts as perpendicular to the optimal direction below this relative cosine.
@@ -178,21 +178,39 @@ def two_ellipsoid_pair(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, pa, pb, normal, f
 
 
 @njit(cache=True, inline="always")
+def _is_ball(D, i):
+    """Whether the ellipsoid of semi-axes ``D[i]`` is a ball (``|L^T u| = rho |u|`` exactly), which the
+    kernels of round shapes take exactly and fast."""
+    return D[i, 0] == D[i, 1] and D[i, 1] == D[i, 2]
+
+
+@njit(cache=True, inline="always")
 def _ball(e, D, i):
-    """``(elliptic, radius)`` of row ``i``'s ellipsoid part: an ellipsoid whose three semi-axes are equal
-    is a ball (``|L^T u| = rho |u|`` exactly), which the kernels of round shapes take exactly and fast."""
-    if e[i] and D[i, 0] == D[i, 1] and D[i, 1] == D[i, 2]:
+    """``(elliptic, radius)`` of row ``i``'s ellipsoid part: a spherical ellipsoid (:func:`_is_ball`) is a
+    ball."""
+    if e[i] and _is_ball(D, i):
         return False, D[i, 0]
     return e[i], 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _two_ellipsoid_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, dist, pa, pb, normal, i, L, work):
+    """Row ``i`` of a packed batch whose two volumes both have an ellipsoid part: the certified fast
+    paths (:func:`two_ellipsoid.separated_row`), else the exhaustive search from where they ended
+    (``L``, ``work``: its work space)."""
+    if not separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, CERTIFICATE_TOL, dist, pa, pb, normal, L,
+                         work):
+        dist[i] = two_ellipsoid_pair(cA[i], rA[i], RA[i], DA[i], sA[i], cB[i], rB[i], RB[i], DB[i], sB[i],
+                                     pa[i], pb[i], normal[i], np.bool_(False), work[DIRECTION_ROW])
 
 
 # Not inlined into the batch loops: inlined there, the two-ellipsoid rows ran 0.3-0.5 us slower
 # (a third of a separated pair's time); the call costs the other pair types a few ns.
 @njit(cache=True, error_model="numpy")
-def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, work):
-    """Row ``i`` of a packed batch, dispatched to the kernel of its pair type (``work``: shape
-    (``two_ellipsoid.WORK_ROWS``, 3), for the two-ellipsoid rows). A spherical ellipsoid counts as a ball:
-    with an elliptical capsule's segment, a capsule."""
+def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, L, work):
+    """Row ``i`` of a packed batch, dispatched to the kernel of its pair type (``L``, shape (2, 3, 3), and
+    ``work``, shape (``two_ellipsoid.WORK_ROWS``, 3): work space of the two-ellipsoid rows). A spherical
+    ellipsoid counts as a ball: with an elliptical capsule's segment, a capsule."""
     ea, balla = _ball(eA, DA, i)
     eb, ballb = _ball(eB, DB, i)
     if not ea and not eb:
@@ -217,11 +235,7 @@ def _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i
             cR[i, 0] + sR[i, 0], cR[i, 1] + sR[i, 1], cR[i, 2] + sR[i, 2], rR)
         sg = 1.0 if ea else -1.0
     else:
-        # Two ellipsoids: the certified fast paths, else the exhaustive search.
-        if not separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, CERTIFICATE_TOL, dist, pa, pb, normal,
-                             work):
-            dist[i] = two_ellipsoid_pair(cA[i], rA[i], RA[i], DA[i], sA[i], cB[i], rB[i], RB[i], DB[i], sB[i],
-                                         pa[i], pb[i], normal[i], np.bool_(False), work[9])
+        _two_ellipsoid_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, dist, pa, pb, normal, i, L, work)
         return
     dist[i] = d
     normal[i, 0], normal[i, 1], normal[i, 2] = sg * nx, sg * ny, sg * nz
@@ -241,16 +255,18 @@ def batch_signed_distance(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, 
     rows with two to the certified fast path of :mod:`two_ellipsoid` (separated pairs) or else to the
     support-function search of :mod:`support`.
     """
+    L = np.empty((2, 3, 3))
     work = np.empty((WORK_ROWS, 3))
     for i in range(dist.shape[0]):
-        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, work)
+        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, L, work)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def batch_signed_distance_parallel(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal):
     """:func:`batch_signed_distance` over all cores (``prange``)."""
     for i in prange(dist.shape[0]):
-        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, np.empty((WORK_ROWS, 3)))
+        _row(cA, rA, eA, RA, DA, sA, cB, rB, eB, RB, DB, sB, dist, pa, pb, normal, i, np.empty((2, 3, 3)),
+             np.empty((WORK_ROWS, 3)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -271,8 +287,9 @@ def elliptic_batch(cA, RA, DA, hA, cB, RB, DB, hB, dist, pa, pb, normal):
     dist, pa, pb, normal : arrays, shape (N,) and (N, 3)
         Written per row.
     """
+    L = np.empty((2, 3, 3))
     work = np.empty((WORK_ROWS, 3))
-    # one packed row per side, refilled for each pair: the row kernel reads the packed layout
+    # one packed row per side, refilled for each pair: the row kernels read the packed layout
     pcA, psA, pcB, psB = np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3))
     pRA, pRB = np.empty((1, 3, 3)), np.empty((1, 3, 3))
     pDA, pDB = np.empty((1, 3)), np.empty((1, 3))
@@ -288,7 +305,12 @@ def elliptic_batch(cA, RA, DA, hA, cB, RB, DB, hB, dist, pa, pb, normal):
             # as pack(): the half-vector h R[:, 2], exactly zero for an ellipsoid
             psA[0, a] = hA[i] * RA[i, a, 2] if hA[i] != 0.0 else 0.0
             psB[0, a] = hB[i] * RB[i, a, 2] if hB[i] != 0.0 else 0.0
-        _row(pcA, ball, elliptic, pRA, pDA, psA, pcB, ball, elliptic, pRB, pDB, psB, d1, pa1, pb1, n1, 0, work)
+        # straight to the two-ellipsoid row unless a volume is a ball: the dispatch of _row cost 0.08-0.14 us
+        # a row, about a tenth of a separated pair
+        if _is_ball(pDA, 0) or _is_ball(pDB, 0):
+            _row(pcA, ball, elliptic, pRA, pDA, psA, pcB, ball, elliptic, pRB, pDB, psB, d1, pa1, pb1, n1, 0, L, work)
+        else:
+            _two_ellipsoid_row(pcA, ball, pRA, pDA, psA, pcB, ball, pRB, pDB, psB, d1, pa1, pb1, n1, 0, L, work)
         dist[i] = d1[0]
         for a in range(3):
             pa[i, a], pb[i, a], normal[i, a] = pa1[0, a], pb1[0, a], n1[0, a]

@@ -516,23 +516,26 @@ def pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S):
     return r, k, scale
 
 
-#: Rows of the work space of :func:`separated_row`.
-WORK_ROWS = 22
+#: Rows of the work space of :func:`separated_row`, and the row that holds the last direction on return.
+WORK_ROWS = 16
+DIRECTION_ROW = 3
 
 
 @njit(cache=True, error_model="numpy")
-def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, normal, work):
+def separated_row(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, tol, dist, pa, pb, normal, L, work):
     """Row ``i`` of a packed two-ellipsoid batch through :func:`certified_solve`; returns whether it
     certified (then ``dist[i]``, ``pa[i]``, ``pb[i]`` and ``normal[i]`` are written, else nothing).
 
-    ``work`` has shape (``WORK_ROWS``, 3). The witness points are the bodies' support points in
-    ``+-normal`` with each segment at its multiplier, so ``pa - pb`` is the certificate's point of ``M``.
+    ``L`` (2, 3, 3) and ``work`` (``WORK_ROWS``, 3) are work space; on a refusal
+    ``work[DIRECTION_ROW]`` holds the fast path's last direction (a start for the exhaustive search).
+    (``L`` is its own array: as a reshaped view of ``work`` it cost up to 0.08 us a row.)
+    The witness points are the bodies' support points in ``+-normal`` with each segment at its
+    multiplier, so ``pa - pb`` is the certificate's point of ``M``.
     """
-    L = work[0:6].reshape((2, 3, 3))
-    c = work[6]
-    S = work[7:9]
-    u = work[9]
-    inner = work[10:22]
+    c = work[0]
+    S = work[1:3]
+    u = work[DIRECTION_ROW]
+    inner = work[4:16]
     r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
     path, h = certified_solve(c, r, L, S, k, tol * scale, u, inner)
     if path == 0:
@@ -1389,12 +1392,12 @@ def fast_path_rows(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, tol, path):
         Written per row: the path of :func:`certified_solve` (1 separated, 2 penetrating, 3 penetrating
         with two halves, 0 neither: the exhaustive search).
     """
+    L = np.empty((2, 3, 3))
     work = np.empty((WORK_ROWS, 3))
-    L = work[0:6].reshape((2, 3, 3))
-    c = work[6]
-    S = work[7:9]
-    u = work[9]
-    inner = work[10:22]
+    c = work[0]
+    S = work[1:3]
+    u = work[DIRECTION_ROW]
+    inner = work[4:16]
     for i in range(path.shape[0]):
         r, k, scale = pair_problem(cA, rA, RA, DA, sA, cB, rB, RB, DB, sB, i, c, L, S)
         path[i], _h = certified_solve(c, r, L, S, k, tol * scale, u, inner)
